@@ -1,8 +1,16 @@
 """predictor: estimators of lost BSMs and maneuver predictors, arrays in and arrays out
 (issues 5 and 6).
 
-May use :mod:`j2735`'s unit types, never :mod:`channel` or :mod:`sim`. Nothing is exported
-yet.
+May use :mod:`j2735`'s unit types, never :mod:`channel` or :mod:`sim`. The shared
+vocabulary: :mod:`predictor.signals` (the signal order, the 10 Hz step, the window
+lengths) and :class:`predictor.windows.Windows` (what every predictor takes).
 """
 
-__all__: list[str] = []
+from .errors import ConfigError, InputError, ModelFolderError, PredictorError
+from .signals import DT_S, HISTORY, HORIZON, INDEX, SIGNALS
+from .windows import Predictor, Windows, from_host_frame, to_host_frame
+
+__all__ = [
+    "ConfigError", "DT_S", "HISTORY", "HORIZON", "INDEX", "InputError", "ModelFolderError",
+    "Predictor", "PredictorError", "SIGNALS", "Windows", "from_host_frame", "to_host_frame",
+]

@@ -14,6 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from pyproj import Transformer
 
+# The host frame lives with the predictors (which work in it); re-exported here.
+from predictor.windows import from_host_frame, to_host_frame
+
 __all__ = ["ANN_ARBOR", "LocalFrame", "Origin", "from_host_frame", "to_host_frame"]
 
 
@@ -62,26 +65,3 @@ class LocalFrame:
         lat, lon, h = self._inverse.transform(e, n, u, direction="INVERSE")
         return np.asarray(lat), np.asarray(lon), np.asarray(h)
 
-
-def _axes(host_heading_deg):
-    h = np.radians(np.asarray(host_heading_deg, dtype=float))
-    return np.sin(h), np.cos(h)  # forward unit vector (east, north)
-
-
-def to_host_frame(east_m, north_m, host_east_m, host_north_m, host_heading_deg):
-    """Positions in the host frame: (x_m forward along the host heading, y_m to its left).
-
-    Heading is J2735's: degrees clockwise from north.
-    """
-    fe, fn = _axes(host_heading_deg)
-    de = np.asarray(east_m, dtype=float) - host_east_m
-    dn = np.asarray(north_m, dtype=float) - host_north_m
-    return de * fe + dn * fn, -de * fn + dn * fe
-
-
-def from_host_frame(x_m, y_m, host_east_m, host_north_m, host_heading_deg):
-    """ENU positions (east_m, north_m) of host-frame positions (inverse of to_host_frame)."""
-    fe, fn = _axes(host_heading_deg)
-    x = np.asarray(x_m, dtype=float)
-    y = np.asarray(y_m, dtype=float)
-    return host_east_m + x * fe - y * fn, host_north_m + x * fn + y * fe
