@@ -59,6 +59,9 @@ class Windows:
         pose at ``t0``.
     future : (n, HORIZON, 2) float64 or None
         True ENU positions (east, north) [m] of the target at ``t0 + k * DT_S``, k = 1..10.
+    future_signals : (n, HORIZON, len(SIGNALS)) float64 or None
+        The target's true signals at those times (targets for parameter predictors such as
+        the paper's NAR networks); NaN = unavailable.
     context : (n, HISTORY, len(context_names)) float64 or None
         Features of the vehicles around the target (received BSMs), named by
         ``context_names``; NaN where there is no such vehicle.
@@ -71,6 +74,7 @@ class Windows:
     history: np.ndarray
     host_pose: np.ndarray
     future: np.ndarray | None = None
+    future_signals: np.ndarray | None = None
     context: np.ndarray | None = None
     context_names: tuple[str, ...] = ()
     scenario_id: np.ndarray = field(default=None)  # type: ignore[assignment]
@@ -88,6 +92,9 @@ class Windows:
         object.__setattr__(self, "host_pose", _array("host_pose", self.host_pose, (n, 3)))
         if self.future is not None:
             object.__setattr__(self, "future", _array("future", self.future, (n, HORIZON, 2)))
+        if self.future_signals is not None:
+            object.__setattr__(self, "future_signals", _array(
+                "future_signals", self.future_signals, (n, HORIZON, len(SIGNALS))))
         names = tuple(self.context_names)
         object.__setattr__(self, "context_names", names)
         if self.context is not None:
@@ -114,7 +121,7 @@ class Windows:
         """The windows selected by ``index`` (a bool mask or integer indices)."""
         pick = (lambda a: None if a is None else a[index])
         return Windows(self.history[index], self.host_pose[index], pick(self.future),
-                       pick(self.context), self.context_names, self.scenario_id[index],
+                       pick(self.future_signals), pick(self.context), self.context_names, self.scenario_id[index],
                        self.vehicle_id[index], self.t0_s[index], self.lane_change[index])
 
     @staticmethod
@@ -124,11 +131,13 @@ class Windows:
             raise InputError("Windows.concat needs at least one part")
         first = parts[0]
         if any((p.future is None) != (first.future is None) or
-               p.context_names != first.context_names for p in parts):
+               (p.future_signals is None) != (first.future_signals is None) or
+               (p.context is None) != (first.context is None) or p.context_names != first.context_names for p in parts):
             raise InputError("Windows.concat: the parts differ in future or context columns")
         cat = (lambda name: None if getattr(first, name) is None else
                np.concatenate([getattr(p, name) for p in parts]))
-        return Windows(cat("history"), cat("host_pose"), cat("future"), cat("context"),
+        return Windows(cat("history"), cat("host_pose"), cat("future"), cat("future_signals"),
+                       cat("context"),
                        first.context_names, cat("scenario_id"), cat("vehicle_id"),
                        cat("t0_s"), cat("lane_change"))
 
