@@ -13,11 +13,11 @@ from .errors import ChannelError, DropSpecError
 from .log import ReceptionLog, link_stats, summarize
 from .medium import LatencyModel, Medium, simulate
 from .pcap import PcapError, PcapRecord, iter_pcap, read_bsms, read_pcap, write_pcap
-from .radio import Radio
+from .radio import BatchEncoded, FrameSource, Radio
 
 __all__ = [
-    "Bernoulli", "ChannelError", "Compose", "Distance", "DropModel", "DropSpecError",
-    "GilbertElliott", "LatencyModel", "LinkDropper", "Medium", "NoDrop", "PcapError",
+    "BatchEncoded", "Bernoulli", "ChannelError", "Compose", "Distance", "DropModel", "DropSpecError",
+    "FrameSource", "GilbertElliott", "LatencyModel", "LinkDropper", "Medium", "NoDrop", "PcapError",
     "PcapRecord", "Radio", "ReceptionLog", "Trace", "iter_pcap", "link_stats", "parse_drop",
     "read_bsms", "read_pcap", "simulate", "summarize", "write_pcap",
 ]

@@ -172,16 +172,29 @@ class _LinkStreams:
         self._cursor = np.empty(0, dtype=np.int64)
         self.init = np.empty((0, max(n_init, 1)))
         self.n_rows = 0
+        # sender -> (receivers array, row slice) for the links created all at once, in one
+        # run of rows, for one receivers array (the medium passes the same array every
+        # time): their cursors move in lockstep, so a decision reads a slice, not a gather.
+        # Any other access to a sender's links drops its entry (the slow path is general).
+        self._lanes: dict[int, tuple[np.ndarray, slice]] = {}
+        self._seen: set[int] = set()  # senders with links outside a lane
 
     @property
     def capacity(self) -> int:
         return self._cursor.size
 
-    def rows(self, sender: int, receivers: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    def rows(self, sender: int, receivers: np.ndarray
+             ) -> tuple[np.ndarray | slice, np.ndarray | slice | None]:
         """Row index of each link (sender, receiver), creating missing streams.
 
-        Returns (rows, new) with ``new`` the rows created by this call, or None.
+        Returns (rows, new) with ``new`` the rows created by this call, or None. ``rows``
+        (and ``new``) may be a slice: index with them, don't iterate.
         """
+        lane = self._lanes.get(sender)
+        if lane is not None:
+            if lane[0] is receivers:
+                return lane[1], None
+            del self._lanes[sender]
         ro = self._row_of
         if receivers.size == 0:
             return np.empty(0, dtype=np.int32), None
@@ -201,6 +214,11 @@ class _LinkStreams:
             return rows, None
         new = self._create(int(sender), receivers[missing])
         rows[missing] = new
+        if missing.all() and sender not in self._seen:
+            lane = slice(int(new[0]), int(new[-1]) + 1)
+            self._lanes[int(sender)] = (receivers, lane)
+            return lane, lane
+        self._seen.add(int(sender))
         return rows, new
 
     def _create(self, sender: int, receivers: np.ndarray) -> np.ndarray:
@@ -230,8 +248,10 @@ class _LinkStreams:
         self.n_rows = need
         return rows
 
-    def draw(self, rows: np.ndarray) -> np.ndarray:
+    def draw(self, rows: np.ndarray | slice) -> np.ndarray:
         """The next decision's uniforms of each row: shape (n,) or (n, width)."""
+        if isinstance(rows, slice):
+            return self._draw_lane(rows)
         c = self._cursor[rows]
         u = self._buf[c, rows]
         c += 1
@@ -245,6 +265,21 @@ class _LinkStreams:
                 gens[row].random(out=fresh[i])
             self._buf[:, done] = fresh.swapaxes(0, 1)
             self._cursor[done] = 0
+        return u
+
+    def _draw_lane(self, lane: slice) -> np.ndarray:
+        c = int(self._cursor[lane.start])
+        u = self._buf[c, lane].copy()
+        c += 1
+        if c == self._block:
+            n = lane.stop - lane.start
+            fresh = np.empty((n, self._block, *self._tail))
+            gens = self._gens
+            for i, row in enumerate(range(lane.start, lane.stop)):
+                gens[row].random(out=fresh[i])
+            self._buf[:, lane] = fresh.swapaxes(0, 1)
+            c = 0
+        self._cursor[lane] = c
         return u
 
 

@@ -28,8 +28,8 @@ from j2735 import AccelerationSet, BasicSafetyMessage
 
 from .errors import ChannelError
 from .log import LogBuilder, ReceptionLog
-from .radio import (BLOCK, STREAM_DROP, STREAM_LATENCY, Encoder, Radio, StateFn,
-                    stream_seed)
+from .radio import (BLOCK, STREAM_DROP, STREAM_LATENCY, Encoder, FrameSource, Radio,
+                    StateFn, stream_seed)
 
 __all__ = ["LatencyModel", "Medium", "simulate", "template_state", "PositionFn",
            "PositionsFn", "Sink"]
@@ -262,7 +262,8 @@ def simulate(vehicles: int | Sequence[int], seconds: float, drop: Any = None,
              latency: LatencyModel = LatencyModel(), encode: Encoder = j2735.encode,
              epoch_s: float = 0.0, first_msg_cnt: int = 0,
              subscribers: dict[int, Sink | list[Sink]] | None = None,
-             env: simpy.Environment | None = None) -> ReceptionLog:
+             env: simpy.Environment | None = None,
+             frames: FrameSource | None = None) -> ReceptionLog:
     """Broadcast every vehicle's BSM for ``seconds`` of simulated time; the reception log.
 
     Parameters
@@ -285,6 +286,9 @@ def simulate(vehicles: int | Sequence[int], seconds: float, drop: Any = None,
     env : simpy.Environment, optional
         Run in this environment (from its current time as 0 is not supported: it must be
         at time 0); default a new one.
+    frames : FrameSource, optional
+        Gives each radio's frames a block of slots at a time, in place of ``state`` and
+        ``encode`` (see :mod:`channel.radio`).
     """
     seconds = float(seconds)
     if not (math.isfinite(seconds) and seconds > 0):
@@ -306,7 +310,8 @@ def simulate(vehicles: int | Sequence[int], seconds: float, drop: Any = None,
             medium.subscribe(vid, sink)
     for vid in medium.vehicles.tolist():
         Radio(env, vid, medium, state, period_s=period_s, jitter_s=jitter_s, seed=seed,
-              stop_s=seconds, encode=encode, epoch_s=epoch_s, first_msg_cnt=first_msg_cnt)
+              stop_s=seconds, encode=encode, epoch_s=epoch_s, first_msg_cnt=first_msg_cnt,
+              frames=frames)
     env.run()
     meta = {
         "medium_version": MEDIUM_VERSION,

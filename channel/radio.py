@@ -15,14 +15,21 @@ Each message: ``state(vehicle_id, t_s)`` gives the BSM content; the radio stamps
 (``first_msg_cnt`` then +1 modulo 128), secMark (``floor(1000 * (epoch_s + t_s)) mod 60000``
 [ms]) and the TemporaryID (default: the vehicle id as 4 big-endian bytes), encodes it once
 with ``encode`` and hands the bytes to the :class:`~channel.medium.Medium`.
+
+Instead of ``state`` and ``encode``, a :class:`FrameSource` may give the bytes of a whole
+block of send slots at once (one call per :data:`BLOCK` slots): the way to encode with the
+vectorised :mod:`j2735.batch` encoder, or to send frames made before the run (a scenario's
+BSMs, whose secMark is the time their content was sampled). Slot ``k`` then carries msgCnt
+``(first_msg_cnt + k) mod 128``, and a slot the source answers with ``None`` is silent (the
+vehicle is not on the air). The send times are the same either way.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
-from typing import TYPE_CHECKING
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import simpy
@@ -34,13 +41,52 @@ from .errors import ChannelError
 if TYPE_CHECKING:
     from .medium import Medium
 
-__all__ = ["Radio", "StateFn", "Encoder", "stamp", "stream_seed", "sec_mark_ms",
+__all__ = ["Radio", "StateFn", "Encoder", "FrameSource", "BatchEncoded", "ColumnsFn", "stamp", "stream_seed", "sec_mark_ms",
            "STREAM_DROP", "STREAM_TIMING", "STREAM_LATENCY", "BLOCK"]
 
 #: ``state(vehicle_id, t_s) -> BasicSafetyMessage``: the content a vehicle sends at t [s].
 StateFn = Callable[[int, float], BasicSafetyMessage]
 #: ``encode(bsm) -> bytes``: the UPER MessageFrame of one BSM (default :func:`j2735.encode`).
 Encoder = Callable[[BasicSafetyMessage], bytes]
+
+
+
+class FrameSource(Protocol):
+    """Frames for a block of send slots of one vehicle (see the module docstring)."""
+
+    def frames(self, vehicle_id: int, slots: np.ndarray, tx_time_s: np.ndarray,
+               msg_cnt: np.ndarray, sec_mark_ms: np.ndarray,
+               temporary_id: bytes) -> Sequence[bytes | None]:
+        """The frame of each slot (``None``: nothing sent). Arrays of one shape (m,):
+        ``slots`` the slot indices k, ``tx_time_s`` the send times [s], ``msg_cnt`` the
+        msgCnt each frame must carry, ``sec_mark_ms`` the secMark of the send time [ms]
+        (a source may stamp its own, e.g. the time its content was sampled)."""
+        ...
+
+
+#: ``columns(vehicle_id, tx_time_s) -> SI columns`` of :func:`j2735.batch.encode_part_i_batch`
+#: for the sends at ``tx_time_s`` (m,) [s]; msgCnt, secMark and TemporaryID are stamped.
+ColumnsFn = Callable[[int, np.ndarray], "dict[str, object]"]
+
+
+class BatchEncoded:
+    """A :class:`FrameSource` that encodes a block of Part-I BSMs in one vectorised call.
+
+    ``columns(vehicle_id, tx_time_s)`` gives the content as SI columns (scalars apply to
+    every send); this stamps ``msg_cnt``, ``sec_mark_ms`` (of the send time) and
+    ``temporary_id``, and encodes with :func:`j2735.batch.encode_part_i_batch`: the same
+    bytes as ``j2735.encode`` of each message, 10x+ faster than one call per frame.
+    """
+
+    def __init__(self, columns: ColumnsFn) -> None:
+        from j2735.batch import encode_part_i_batch
+        self.columns, self._encode = columns, encode_part_i_batch
+
+    def frames(self, vehicle_id, slots, tx_time_s, msg_cnt, sec_mark_ms, temporary_id):
+        cols = dict(self.columns(vehicle_id, tx_time_s))
+        cols.update(msg_cnt=msg_cnt, sec_mark_ms=sec_mark_ms, temporary_id=temporary_id)
+        return self._encode(cols)
+
 
 #: Spawn-key tags that keep the run's random streams apart: the drop model gets
 #: ``SeedSequence(seed, spawn_key=(STREAM_DROP,))``, vehicle ``v``'s timing
@@ -115,9 +161,9 @@ class Radio:
         Non-negative vehicle id (below 2**31).
     medium : Medium
         Where frames go (``medium.transmit(sender, msg_cnt, tx_time_s, frame)``).
-    state : StateFn
+    state : StateFn or None
         ``state(vehicle_id, t_s)``: the BSM to send; its msg_cnt, sec_mark_ms and
-        temporary_id are replaced.
+        temporary_id are replaced. None when ``frames`` is given.
     period_s : float
         Nominal send period [s] (0.1 s = 10 Hz).
     jitter_s : float
@@ -134,13 +180,16 @@ class Radio:
         4-byte TemporaryID; default ``vehicle_id.to_bytes(4, "big")``.
     first_msg_cnt : int
         msgCnt of the first message, 0..127.
+    frames : FrameSource, optional
+        Gives the frames of each block of slots instead of ``state`` and ``encode``.
     """
 
     def __init__(self, env: simpy.Environment, vehicle_id: int, medium: Medium,
-                 state: StateFn, *, period_s: float = 0.1, jitter_s: float = 0.001,
+                 state: StateFn | None, *, period_s: float = 0.1, jitter_s: float = 0.001,
                  seed: int | np.random.SeedSequence = 0, stop_s: float = math.inf,
-                 encode: Encoder, epoch_s: float = 0.0, temporary_id: bytes | None = None,
-                 first_msg_cnt: int = 0) -> None:
+                 encode: Encoder | None = None, epoch_s: float = 0.0,
+                 temporary_id: bytes | None = None, first_msg_cnt: int = 0,
+                 frames: FrameSource | None = None) -> None:
         if isinstance(vehicle_id, bool) or not isinstance(vehicle_id, (int, np.integer)) or \
                 not 0 <= vehicle_id < 2**31:
             raise ChannelError(f"vehicle_id must be an int in [0, 2**31), got {vehicle_id!r}")
@@ -157,7 +206,10 @@ class Radio:
                              else bytes(temporary_id))
         if len(self.temporary_id) != 4:
             raise ChannelError(f"temporary_id must be 4 bytes, got {len(self.temporary_id)}")
+        if frames is None and (state is None or encode is None):
+            raise ChannelError("a Radio needs state and encode, or frames")
         self.env, self.medium, self.state, self.encode = env, medium, state, encode
+        self.frames = frames
         self.stop_s = float(stop_s)
         self._first_msg_cnt = int(first_msg_cnt)
         self._rng = np.random.default_rng(stream_seed(seed, STREAM_TIMING, self.vehicle_id))
@@ -170,25 +222,47 @@ class Radio:
             return np.zeros(BLOCK)
         return self._rng.uniform(-self.jitter_s, self.jitter_s, BLOCK)
 
-    def _run(self):
-        env, vid, state, encode = self.env, self.vehicle_id, self.state, self.encode
-        transmit = self.medium.transmit
-        period, phase, stop, tid = self.period_s, self.phase_s, self.stop_s, self.temporary_id
-        epoch_ms = 1000.0 * self.epoch_s + 1e-6
-        cnt = self._first_msg_cnt
-        k = 0
+    def _schedule(self):
+        """Blocks of (slot indices, send times [s]) in order, :data:`BLOCK` slots a block
+        (the last one cut at ``stop_s``); one jitter draw per block."""
+        period, phase, stop = self.period_s, self.phase_s, self.stop_s
+        k0 = 0
         while True:
-            jit = self._jitters().tolist()
-            for j in jit:
-                t = phase + k * period + j
-                if t < 0.0:
-                    t = 0.0
-                if t >= stop:
-                    return
-                delay = t - env.now
-                yield env.timeout(delay if delay > 0.0 else 0.0)
-                frame = encode(stamp(state(vid, t), cnt,
-                                     math.floor(epoch_ms + 1000.0 * t) % 60000, tid))
+            slots = np.arange(k0, k0 + BLOCK)
+            times = np.maximum(phase + slots * period + self._jitters(), 0.0)
+            keep = times < stop
+            if not keep.all():
+                n = int(np.argmin(keep))
+                if n:
+                    yield slots[:n], times[:n]
+                return
+            yield slots, times
+            k0 += BLOCK
+
+    def _run(self):
+        env, vid, tid, transmit = self.env, self.vehicle_id, self.temporary_id, self.medium.transmit
+        epoch_ms = 1000.0 * self.epoch_s + 1e-6
+        first = self._first_msg_cnt
+        for slots, times in self._schedule():
+            cnts = (first + slots) & 127
+            if self.frames is not None:
+                marks = np.floor(epoch_ms + 1000.0 * times).astype(np.int64) % 60000
+                frames = self.frames.frames(vid, slots, times, cnts, marks, tid)
+                if len(frames) != len(slots):
+                    raise ChannelError(f"the frame source gave {len(frames)} frames for "
+                                       f"{len(slots)} slots of vehicle {vid}")
+            else:
+                frames = None
+            for i, (t, cnt) in enumerate(zip(times.tolist(), cnts.tolist())):
+                if frames is None:
+                    delay = t - env.now
+                    yield env.timeout(delay if delay > 0.0 else 0.0)
+                    frame = self.encode(stamp(self.state(vid, t), cnt,
+                                              math.floor(epoch_ms + 1000.0 * t) % 60000, tid))
+                else:
+                    frame = frames[i]
+                    if frame is None:
+                        continue
+                    delay = t - env.now
+                    yield env.timeout(delay if delay > 0.0 else 0.0)
                 transmit(vid, cnt, t, frame)
-                cnt = (cnt + 1) & 127
-                k += 1

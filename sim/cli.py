@@ -254,9 +254,11 @@ def _progress(env, seconds: float, stream):
 
 
 def cmd_channel_simulate(args) -> int:
+    if args.data:
+        return _simulate_dataset(args)
     import simpy
 
-    from channel import parse_drop, simulate, write_pcap
+    from channel import parse_drop, simulate
     from sim.geodesy import LocalFrame
     from sim.traffic import Platoons
 
@@ -274,16 +276,56 @@ def cmd_channel_simulate(args) -> int:
     if show:
         env.process(_progress(env, args.seconds, sys.stderr))
     result = simulate(args.vehicles, args.seconds, drop, args.seed, env=env,
-                      state=traffic.state(LocalFrame()), positions=traffic.positions)
-    result.write(args.out)
-    print(f"wrote {len(result.tx_time_s)} transmissions and their receptions to {args.out}")
-    if args.pcap:
-        count = write_pcap(args.pcap, ((float(t), int(s), result.frame(i)) for i, (t, s) in
-                                       enumerate(zip(result.tx_time_s, result.tx_sender))))
-        print(f"wrote {count} frames to {args.pcap}")
-    if args.pcap_received:
-        _write_received_pcaps(result, args.pcap_received)
+                      frames=traffic.frames(LocalFrame()), positions=traffic.positions)
+    _write_run(result, args.out, args)
     return EXIT_OK
+
+
+def _write_run(result, out: str, args) -> None:
+    from channel import write_pcap
+
+    result.write(out)
+    print(f"wrote {len(result.tx_time_s)} transmissions and their receptions to {out}")
+    if args.pcap:
+        pcap = args.pcap if not args.data else os.path.join(out, os.path.basename(args.pcap))
+        count = write_pcap(pcap, ((float(t), int(s), result.frame(i)) for i, (t, s) in
+                                  enumerate(zip(result.tx_time_s, result.tx_sender))))
+        print(f"wrote {count} frames to {pcap}")
+    if args.pcap_received:
+        folder = (args.pcap_received if not args.data else
+                  os.path.join(out, os.path.basename(os.path.normpath(args.pcap_received))))
+        _write_received_pcaps(result, folder)
+
+
+def _simulate_dataset(args) -> int:
+    """Each scenario of a dataset (or those named) over the channel, one run folder each:
+    OUT/SCENARIO_ID/. A scenario that cannot be sent is reported and skipped."""
+    from channel import parse_drop, simulate
+    from sim.broadcast import BroadcastError, encode_scenario
+
+    drop = parse_drop(args.drop)
+    ds = _read(args.data)
+    scenarios = {row["scenario_id"]: row for row in ds.scenarios.to_pylist()}
+    wanted = args.scenario or list(scenarios)
+    unknown = [s for s in wanted if s not in scenarios]
+    if unknown:
+        raise CLIError(f"--scenario {unknown[0]!r} is not in {args.data} (it has "
+                       f"{len(scenarios)} scenarios, e.g. {next(iter(scenarios), '-')!r})")
+    import pyarrow.compute as pc
+
+    ids = ds.trajectories.column("scenario_id")
+    failed = 0
+    for sid in wanted:
+        try:
+            sf = encode_scenario(ds.trajectories.filter(pc.equal(ids, sid)), scenarios[sid])
+        except BroadcastError as exc:
+            print(json.dumps({"scenario": sid, "error": str(exc)}))
+            failed += 1
+            continue
+        result = simulate(sf.vehicle_ids.tolist(), sf.seconds, drop, args.seed,
+                          frames=sf.source(), positions=sf.positions)
+        _write_run(result, os.path.join(args.out, sid), args)
+    return EXIT_RECORD_FAILED if failed else EXIT_OK
 
 
 def _write_received_pcaps(result, folder: str) -> None:
@@ -427,6 +469,12 @@ def build_parser() -> argparse.ArgumentParser:
         description="N vehicles in platoons on a straight three-lane road broadcast BSMs every "
                     "100 ms; writes DIR/transmissions.parquet, DIR/receptions.parquet and "
                     "DIR/summary.json.")
+    simul.add_argument("--data", metavar="DIR",
+                       help="broadcast the vehicles of this dataset's scenarios instead "
+                            "(each scenario to OUT/SCENARIO_ID; --vehicles and --seconds "
+                            "do not apply)")
+    simul.add_argument("--scenario", action="append", metavar="ID",
+                       help="with --data: only this scenario (repeatable)")
     simul.add_argument("--vehicles", type=int, default=10, help="number of vehicles (10)")
     simul.add_argument("--seconds", type=float, default=10.0, help="simulated time [s] (10)")
     simul.add_argument("--drop", default="none",

@@ -39,6 +39,25 @@ class Platoons:
         north = (ids % self.lanes) * self.lane_width_m
         return np.column_stack([east, north])
 
+    def frames(self, frame: LocalFrame):
+        """A :class:`channel.FrameSource` encoding each radio's block of sends in one
+        vectorised call (the same bytes as :meth:`state` through ``j2735.encode``)."""
+        from channel import BatchEncoded
+        from j2735.batch import part_i_columns, wheel_brakes_mask
+
+        fixed = {k: v[0] for k, v in part_i_columns([template_state(0, 0.0)]).items()}
+        fixed["wheel_brakes"] = wheel_brakes_mask(fixed["wheel_brakes"])
+        ids = np.arange(self.n)
+
+        def columns(vehicle_id: int, tx_time_s: np.ndarray) -> dict:
+            east = (-(ids[vehicle_id] // self.lanes) * self.spacing_m
+                    + self.speed_mps * tx_time_s)
+            north = np.full_like(east, (vehicle_id % self.lanes) * self.lane_width_m)
+            lat, lon, _ = frame.to_wgs84(east, north, 0.0)
+            return {**fixed, "lat_deg": lat, "lon_deg": lon, "speed_mps": self.speed_mps,
+                    "heading_deg": 90.0}
+        return BatchEncoded(columns)
+
     def state(self, frame: LocalFrame):
         """A ``state(vehicle_id, t_s)`` callable for :func:`channel.simulate`."""
         template = template_state(0, 0.0)

@@ -193,6 +193,52 @@ def test_channel_simulate_writes_logs_and_pcap(capsys, tmp_path):
     assert received == summary["overall"]["receptions"]
 
 
+def test_channel_simulate_over_a_datasets_scenarios(capsys, tmp_path):
+    from sim.dataset import write_dataset
+    from sim.synthetic import GeneratorConfig, generate_dataset
+
+    ds = generate_dataset(GeneratorConfig(n_cut_in=2, duration_s=12.0), 2)
+    rows = ds.trajectories
+    # a bad record in the second scenario: a latitude no BSM can carry
+    import pyarrow as pa
+    lat = rows.column("lat_deg").to_pylist()
+    second = rows.column("scenario_id").to_pylist().index("syn1-cut_in-000001")
+    lat[second] = 95.0
+    ds = type(ds)(rows.set_column(rows.schema.get_field_index("lat_deg"), "lat_deg",
+                                  pa.array(lat, pa.float64())), ds.scenarios, ds.meta)
+    write_dataset(ds, tmp_path / "syn")
+    out = tmp_path / "runs"
+    code, lines, _ = run(capsys, "channel", "simulate", "--data", str(tmp_path / "syn"),
+                         "--drop", "gilbert-elliott:loss=0.3,burst=3", "--seed", "1",
+                         "--out", str(out), "--pcap", "sent.pcap")
+    assert code == 1
+    first = out / "syn1-cut_in-000000"
+    n_tx = json.loads((first / "summary.json").read_text())["overall"]["transmissions"]
+    n_vehicles = len(set(rows.filter(pa.compute.equal(
+        rows.column("scenario_id"), "syn1-cut_in-000000")).column("vehicle_id").to_pylist()))
+    assert n_tx == 120 * n_vehicles
+    assert lines[:2] == [f"wrote {n_tx} transmissions and their receptions to {first}",
+                         f"wrote {n_tx} frames to {first / 'sent.pcap'}"]
+    error = json.loads(lines[2])
+    assert error["scenario"] == "syn1-cut_in-000001" and "lat" in error["error"]
+    assert not (out / "syn1-cut_in-000001").exists()
+    code, _, err = run(capsys, "channel", "simulate", "--data", str(tmp_path / "syn"),
+                       "--scenario", "nope", "--out", str(out))
+    assert code == 2 and "--scenario 'nope' is not in" in err
+
+
+def test_platoon_frames_batch_encoded_are_the_per_message_ones():
+    import numpy as np
+    from channel import simulate
+    from sim.geodesy import LocalFrame
+    from sim.traffic import Platoons
+
+    p, frame = Platoons(7), LocalFrame()
+    a = simulate(7, 5.0, "bernoulli:p=0.2", 3, state=p.state(frame), positions=p.positions)
+    b = simulate(7, 5.0, "bernoulli:p=0.2", 3, frames=p.frames(frame), positions=p.positions)
+    assert a.frames == b.frames and np.array_equal(a.lost, b.lost)
+
+
 def test_channel_simulate_bad_drop_spec_is_one_line(capsys, tmp_path):
     code, _, err = run(capsys, "channel", "simulate", "--drop", "gilbert-elliott:loss=0.3,"
                        "burst=0.5", "--out", str(tmp_path))

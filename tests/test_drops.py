@@ -535,3 +535,20 @@ def test_python_api_validates_too():
         Compose(Bernoulli(0.1), "bernoulli:p=0.1")
     with pytest.raises(DropSpecError, match="trace: missing must be one of"):
         Trace("x.csv", missing="maybe")
+
+
+@pytest.mark.parametrize("spec", ["bernoulli:p=0.3", "gilbert-elliott:loss=0.3,burst=3",
+                                  "gilbert-elliott:p=0.1,r=0.3,h_good=0.05,h_bad=0.8"])
+def test_the_same_receivers_array_reads_a_lane_and_gives_the_same_decisions(spec):
+    """The medium passes one receivers array per sender (the fast, sliced path); fresh
+    copies, or a subset now and then, go through the general path: same decisions."""
+    model = parse_drop(spec)
+    receivers = np.arange(1, 40, dtype=np.int64)
+    fast, slow = model.bind(7), model.bind(7)
+    for i in range(700):
+        a = fast.lost(0, receivers)
+        b = slow.lost(0, receivers.copy())
+        np.testing.assert_array_equal(a, b)
+        if i % 97 == 5:  # a subset drawn alone moves those links only, on both
+            np.testing.assert_array_equal(fast.lost(0, receivers[::3].copy()),
+                                          slow.lost(0, receivers[::3].copy()))

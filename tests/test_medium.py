@@ -3,6 +3,7 @@ latency, losses, streams, subscriptions, and the errors for bad parameters."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 import simpy
 
 import j2735
+from channel.errors import ChannelError
 from channel.log import ReceptionLog, link_stats
 from channel.medium import LatencyModel, Medium, simulate, template_state
 from channel.radio import Radio, sec_mark_ms, stamp
@@ -359,3 +361,68 @@ def test_with_the_distance_drop_model_when_present():
     per_vehicle = simulate(8, 10.0, model, seed=2, encode=lambda b: b"",
                            position=lambda v, t: (spacing * v, 0.0))
     assert per_vehicle.equals(log)
+
+
+# ---------------------------------------------------------------- frames from a FrameSource
+class _Recorder:
+    """A FrameSource that records its calls and encodes the template with each stamp."""
+
+    def __init__(self, silent=()):
+        self.calls, self.silent = [], set(silent)
+
+    def frames(self, vehicle_id, slots, tx_time_s, msg_cnt, sec_mark_ms, temporary_id):
+        self.calls.append((vehicle_id, slots.copy()))
+        return [None if (vehicle_id, int(k)) in self.silent else
+                j2735.encode(stamp(template_state(vehicle_id, t), int(c), int(m), temporary_id))
+                for k, t, c, m in zip(slots, tx_time_s, msg_cnt, sec_mark_ms)]
+
+
+def test_a_frame_source_gives_the_same_log_as_state_and_encode():
+    by_state = simulate(4, 30.0, "gilbert-elliott:loss=0.3,burst=3", seed=5)
+    source = _Recorder()
+    by_source = simulate(4, 30.0, "gilbert-elliott:loss=0.3,burst=3", seed=5, frames=source)
+    for name in ("tx_sender", "tx_msg_cnt", "tx_time_s", "tx_latency_s"):
+        np.testing.assert_array_equal(getattr(by_source, name), getattr(by_state, name))
+    np.testing.assert_array_equal(by_source.lost, by_state.lost)
+    assert [by_source.frame(i) for i in range(by_source.n_transmissions)] == \
+        [by_state.frame(i) for i in range(by_state.n_transmissions)]
+    # one call per block of 256 slots: 300 sends per vehicle -> blocks of 256 and 44
+    assert sorted((v, len(s)) for v, s in source.calls) == sorted(
+        [(v, 256) for v in range(4)] + [(v, 44) for v in range(4)])
+
+
+def test_silent_slots_send_nothing_and_msg_cnt_follows_the_slot():
+    log = simulate(2, 2.0, None, seed=1, frames=_Recorder(silent={(0, 3), (0, 4), (1, 0)}),
+                   first_msg_cnt=120)
+    cnt0 = log.tx_msg_cnt[log.tx_sender == 0].tolist()
+    assert cnt0 == [(120 + k) & 127 for k in range(20) if k not in (3, 4)]
+    assert log.tx_msg_cnt[log.tx_sender == 1].tolist() == [(120 + k) & 127 for k in range(1, 20)]
+
+
+def test_batch_encoded_frames_are_j2735_encode_of_each_message():
+    from channel import BatchEncoded
+    from j2735.batch import part_i_columns
+
+    def columns(vehicle_id, tx_time_s):
+        msgs = [dataclasses.replace(template_state(vehicle_id, t), speed_mps=10.0 + t,
+                                    heading_deg=(37.0 * t) % 360.0) for t in tx_time_s]
+        cols = part_i_columns(msgs)
+        del cols["msg_cnt"], cols["sec_mark_ms"], cols["temporary_id"]
+        return cols
+
+    def state(vehicle_id, t):
+        return dataclasses.replace(template_state(vehicle_id, t), speed_mps=10.0 + t,
+                                   heading_deg=(37.0 * t) % 360.0)
+
+    batch = simulate(3, 3.0, None, seed=2, frames=BatchEncoded(columns))
+    single = simulate(3, 3.0, None, seed=2, state=state)
+    assert batch.n_transmissions == single.n_transmissions == 90
+    assert [batch.frame(i) for i in range(90)] == [single.frame(i) for i in range(90)]
+
+
+def test_a_frame_source_must_answer_every_slot():
+    class Short:
+        def frames(self, vehicle_id, slots, *rest):
+            return [b"x"] * (len(slots) - 1)
+    with pytest.raises(ChannelError, match="gave 19 frames for 20 slots"):
+        simulate(1, 2.0, None, frames=Short())

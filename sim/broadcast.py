@@ -1,0 +1,323 @@
+"""A scenario over the channel: its vehicles' BSMs as real bytes, broadcast through the SimPy
+channel, and what the host received, decoded (the front half of every sweep cell).
+
+:func:`encode_scenario` makes each vehicle's BSM for each 10 Hz step of the scenario, once:
+slot ``k`` carries the truth at ``t_s = k * DT_S`` (the vehicle's state estimate of that
+instant; secMark is that time, msgCnt ``k mod 128``, TemporaryID the vehicle id), encoded
+with the vectorised :func:`j2735.batch.encode_part_i_batch`, and decodes every frame with
+:func:`j2735.decode` (the receiver's view: quantised to the J2735 resolutions, positions
+back to the scenario's local ENU frame with pyproj). The frames do not depend on the
+channel, so a sweep encodes and decodes each scenario once.
+
+:func:`broadcast` runs :func:`channel.simulate` with those frames (each radio sends slot
+``k`` at its random phase after ``k * DT_S``; a vehicle absent at a step is silent) and
+returns the log and the host's :class:`Receptions`: per sender, each received frame's
+content time (secMark, unwrapped against the arrival time), arrival time and decoded
+values. A received frame is looked up by its exact bytes among the frames decoded once:
+the same bytes decode to the same values, so this is :func:`j2735.decode` memoised.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+import j2735
+from channel import LatencyModel, ReceptionLog, simulate
+from j2735.batch import encode_part_i_batch
+from predictor.signals import DT_S, INDEX, SIGNALS
+
+from .dataset import Dataset
+from .geodesy import LocalFrame, Origin
+
+__all__ = ["ScenarioFrames", "Receptions", "BroadcastError", "encode_scenario",
+           "scenario_frames", "broadcast", "receptions"]
+
+#: Trajectory columns -> :func:`j2735.batch.encode_part_i_batch` SI columns.
+_COLUMNS = {
+    "lat_deg": "lat_deg", "lon_deg": "lon_deg", "elev_m": "elevation_m",
+    "speed_mps": "speed_mps", "heading_deg": "heading_deg",
+    "steering_wheel_deg": "steering_wheel_angle_deg", "accel_lon_mps2": "lon_mps2",
+    "accel_lat_mps2": "lat_mps2", "accel_vert_mps2": "vert_mps2",
+    "yaw_rate_dps": "yaw_rate_dps", "width_m": "width_m", "length_m": "length_m",
+}
+#: Decoded BSM values -> signals (positions are converted from lat/lon separately).
+_DECODED = (("speed_mps", lambda b: b.speed_mps), ("heading_deg", lambda b: b.heading_deg),
+            ("steering_wheel_deg", lambda b: b.steering_wheel_angle_deg),
+            ("yaw_rate_dps", lambda b: b.accel.yaw_rate_dps),
+            ("accel_lon_mps2", lambda b: b.accel.lon_mps2),
+            ("accel_lat_mps2", lambda b: b.accel.lat_mps2))
+
+
+class BroadcastError(ValueError):
+    """A scenario cannot be put on the air (names the scenario, vehicle, time and field)."""
+
+
+@dataclass(frozen=True, eq=False)
+class ScenarioFrames:
+    """One scenario's BSMs, encoded and decoded once (see the module docstring).
+
+    Attributes
+    ----------
+    scenario_id : str
+    origin : Origin
+        Origin of the scenario's local ENU frame.
+    vehicle_ids : (n_veh,) int64, ascending
+    host_id : int or None
+    n_steps : int
+        Slots per vehicle; slot k is the truth at ``k * DT_S`` [s].
+    frames : list of lists
+        ``frames[i][k]``: the bytes vehicle ``vehicle_ids[i]`` sends in slot k, or None
+        (absent at that step).
+    decoded : (n_veh, n_steps, len(SIGNALS)) float64
+        What decoding each frame gives, in :data:`SIGNALS` order (ENU positions [m]); NaN
+        where nothing is sent or the BSM says unavailable.
+    sec_mark_ms : (n_veh, n_steps) int64
+        The secMark of each frame [ms] (-1 where nothing is sent).
+    truth_xy : (n_veh, n_steps, 2) float64
+        True ENU positions [m] (NaN when absent), for position-based drop models.
+    """
+
+    scenario_id: str
+    origin: Origin
+    vehicle_ids: np.ndarray
+    host_id: int | None
+    n_steps: int
+    frames: list
+    decoded: np.ndarray
+    sec_mark_ms: np.ndarray
+    truth_xy: np.ndarray
+    epoch_s: float = 0.0
+
+    @property
+    def seconds(self) -> float:
+        """Simulated duration [s]: every slot is sent before it ends."""
+        return self.n_steps * DT_S
+
+    # FrameSource (channel.radio): slot k of a vehicle, None past the scenario's end
+    def frames_for(self, vehicle_id, slots, tx_time_s, msg_cnt, sec_mark_ms, temporary_id):
+        row = self._row[int(vehicle_id)]
+        own = self.frames[row]
+        n = self.n_steps
+        return [own[k] if k < n else None for k in slots.tolist()]
+
+    def source(self) -> _Source:
+        """The :class:`channel.FrameSource` that sends these frames."""
+        return _Source(self)
+
+    def positions(self, t_s: float) -> np.ndarray:
+        """(n_veh, 2) true ENU positions [m] at the step of ``t_s`` (rows in vehicle order)."""
+        k = min(max(int(math.floor(t_s / DT_S + 1e-9)), 0), self.n_steps - 1)
+        return self.truth_xy[:, k]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_row", {int(v): i for i, v in enumerate(self.vehicle_ids)})
+        lookup = {}
+        for i, own in enumerate(self.frames):
+            for k, frame in enumerate(own):
+                if frame is not None:
+                    lookup[frame] = (i, k)
+        object.__setattr__(self, "_lookup", lookup)
+
+
+class _Source:
+    """The :class:`channel.FrameSource` of a :class:`ScenarioFrames`."""
+
+    def __init__(self, sf: ScenarioFrames) -> None:
+        self.frames = sf.frames_for
+
+
+@dataclass(frozen=True, eq=False)
+class Receptions:
+    """What one receiver got, per sender (rows of ``senders``), padded with NaN.
+
+    Attributes
+    ----------
+    senders : (n_senders,) int64
+        The other vehicles of the scenario, ascending.
+    gen_time_s : (n_senders, n_frames) float64
+        Content time of each received frame [s]: its secMark, unwrapped onto the simulation
+        clock against the arrival time.
+    rx_time_s : (n_senders, n_frames) float64
+        Arrival time [s], in arrival order.
+    values : (n_senders, n_frames, len(SIGNALS)) float64
+        Decoded values (ENU positions [m]); NaN where unavailable.
+    pos_sigma_m : (n_senders, n_frames) float64
+        The BSM's positional accuracy (semi-major) [m]; NaN where unavailable.
+    slot : (n_senders, n_frames) int64
+        The slot (scenario step) of each frame, -1 for padding (known to the simulator,
+        for scoring; a receiver would not have it).
+    """
+
+    senders: np.ndarray
+    gen_time_s: np.ndarray
+    rx_time_s: np.ndarray
+    values: np.ndarray
+    pos_sigma_m: np.ndarray
+    slot: np.ndarray
+
+
+def encode_scenario(table: pa.Table, scenario: dict[str, Any], *,
+                    epoch_s: float = 0.0) -> ScenarioFrames:
+    """Encode and decode one scenario's BSMs.
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+        The scenario's rows of ``trajectories.parquet`` (:data:`sim.dataset.TRAJECTORY_SCHEMA`),
+        on the 0.1 s grid from 0.
+    scenario : dict
+        Its row of ``scenarios.parquet`` (origin, host_id).
+    epoch_s : float
+        Seconds past a whole UTC minute at scenario time 0 (sets secMark).
+    """
+    sid = scenario["scenario_id"]
+    origin = Origin(scenario["origin_lat_deg"], scenario["origin_lon_deg"],
+                    scenario["origin_height_m"])
+    cols = {name: table.column(name).to_numpy(zero_copy_only=False) for name in
+            ("vehicle_id", "t_s", "x_m", "y_m", *_COLUMNS)}
+    step = np.rint(cols["t_s"] / DT_S).astype(np.int64)
+    if len(step) and (step.min() < 0 or
+                      not np.allclose(step * DT_S, cols["t_s"], atol=1e-6)):
+        bad = int(np.argmax((step < 0) | ~np.isclose(step * DT_S, cols["t_s"], atol=1e-6)))
+        raise BroadcastError(f"scenario {sid}: t_s={float(cols['t_s'][bad])!r} is not on the "
+                             f"{DT_S} s grid from 0")
+    vids, vrow = np.unique(cols["vehicle_id"].astype(np.int64), return_inverse=True)
+    n_steps = int(step.max()) + 1 if len(step) else 0
+    frame = LocalFrame(origin)
+    frames, decoded = [], np.full((len(vids), n_steps, len(SIGNALS)), np.nan)
+    marks = np.full((len(vids), n_steps), -1, np.int64)
+    truth = np.full((len(vids), n_steps, 2), np.nan)
+    for i, vid in enumerate(vids.tolist()):
+        rows = np.flatnonzero(vrow == i)
+        k = step[rows]
+        truth[i, k, 0], truth[i, k, 1] = cols["x_m"][rows], cols["y_m"][rows]
+        si = {out: np.asarray(cols[name][rows], dtype=np.float64)
+              for name, out in _COLUMNS.items()}
+        for name in ("yaw_rate_dps", "width_m", "length_m"):  # no "unavailable" in J2735
+            missing = np.isnan(si[name])
+            if name != "yaw_rate_dps":
+                si[name][missing] = 0.0
+            elif missing.any():
+                j = int(np.argmax(missing))
+                raise BroadcastError(f"scenario {sid}, vehicle {vid}, t_s={k[j] * DT_S:.1f}: "
+                                     f"yaw_rate_dps is missing (J2735 has no unavailable "
+                                     f"yaw rate)")
+        si["heading_deg"] = np.mod(si["heading_deg"], 360.0)
+        mark = np.floor(1000.0 * (epoch_s + k * DT_S) + 1e-6).astype(np.int64) % 60000
+        si.update(msg_cnt=k & 127, sec_mark_ms=mark, temporary_id=np.uint32(vid),
+                  transmission="forwardGears")
+        try:
+            encoded = encode_part_i_batch(si)
+        except j2735.J2735Error as exc:
+            index = getattr(exc, "index", None)
+            where = f", t_s={k[index] * DT_S:.1f}" if index is not None else ""
+            raise BroadcastError(f"scenario {sid}, vehicle {vid}{where}: {exc}") from None
+        own: list[bytes | None] = [None] * n_steps
+        for kk, data in zip(k.tolist(), encoded):
+            own[kk] = data
+        frames.append(own)
+        _decode_into(encoded, k, decoded[i], marks[i], frame)
+    host = scenario.get("host_id")
+    return ScenarioFrames(sid, origin, vids, None if host is None else int(host), n_steps,
+                          frames, decoded, marks, truth, float(epoch_s))
+
+
+def _decode_into(encoded: list[bytes], k: np.ndarray, out: np.ndarray, marks: np.ndarray,
+                 frame: LocalFrame) -> None:
+    """Decode ``encoded`` (slots ``k``) into ``out`` (n_steps, len(SIGNALS)) and ``marks``."""
+    bsms = [j2735.decode(data) for data in encoded]
+    lat = np.array([b.lat_deg for b in bsms], dtype=float)
+    lon = np.array([b.lon_deg for b in bsms], dtype=float)
+    # the BSM's elevation where it has one, else the origin's height (NGSIM has none): a
+    # point 250 m off in height sits ~4 cm off in east/north 1 km from the origin
+    height = np.array([frame.origin.height_m if b.elevation_m is None else b.elevation_m
+                       for b in bsms], dtype=float)
+    east, north, _ = frame.to_enu(lat, lon, height)
+    out[k, INDEX["x_m"]] = east
+    out[k, INDEX["y_m"]] = north
+    for name, get in _DECODED:
+        out[k, INDEX[name]] = np.array([np.nan if get(b) is None else get(b) for b in bsms],
+                                       dtype=float)
+    marks[k] = [b.sec_mark_ms for b in bsms]
+
+
+def scenario_frames(ds: Dataset, *, epoch_s: float = 0.0) -> list[ScenarioFrames]:
+    """:func:`encode_scenario` for every scenario of ``ds``, in scenario order."""
+    traj = ds.trajectories
+    ids = traj.column("scenario_id")
+    out = []
+    for scenario in ds.scenarios.to_pylist():
+        rows = traj.filter(pc.equal(ids, scenario["scenario_id"]))
+        out.append(encode_scenario(rows, scenario, epoch_s=epoch_s))
+    return out
+
+
+def broadcast(sf: ScenarioFrames, drop: Any = None, seed: int | np.random.SeedSequence = 0,
+              *, receiver: int | None = None, latency: LatencyModel = LatencyModel(),
+              jitter_s: float = 0.001) -> tuple[ReceptionLog, Receptions]:
+    """Broadcast ``sf`` over the channel; the log and what ``receiver`` (default the host,
+    else the first vehicle) received.
+
+    ``drop`` is a drop model or spec (:func:`channel.parse_drop`); position-based models
+    get the true positions at each send's step.
+    """
+    if receiver is None:
+        receiver = sf.host_id if sf.host_id is not None else int(sf.vehicle_ids[0])
+    if int(receiver) not in sf._row:
+        raise BroadcastError(f"scenario {sf.scenario_id}: receiver {receiver} is not one of "
+                             f"its vehicles")
+    log = simulate(sf.vehicle_ids.tolist(), sf.seconds, drop, seed, frames=sf.source(),
+                   positions=sf.positions, latency=latency, jitter_s=jitter_s,
+                   epoch_s=sf.epoch_s)
+    return log, receptions(sf, log, int(receiver))
+
+
+def receptions(sf: ScenarioFrames, log: ReceptionLog, receiver: int) -> Receptions:
+    """The frames ``receiver`` got in ``log``, decoded (see :class:`Receptions`)."""
+    senders = np.array([v for v in sf.vehicle_ids.tolist() if v != receiver], np.int64)
+    row_of = {v: i for i, v in enumerate(senders.tolist())}
+    # the receiver's column in the loss matrix: its rank among each sender's receivers
+    rank = np.searchsorted(log.vehicles, receiver)
+    sender_rank = np.searchsorted(log.vehicles, log.tx_sender)
+    column = rank - (sender_rank < rank)
+    got = (log.tx_sender != receiver)
+    got[got] = ~log.lost[np.flatnonzero(got), column[got]]
+    tx_index = np.flatnonzero(got)
+    rx_time = log.tx_time_s[tx_index] + log.tx_latency_s[tx_index]
+    order = np.argsort(rx_time, kind="stable")
+    tx_index, rx_time = tx_index[order], rx_time[order]
+    who = np.empty(len(tx_index), np.int64)
+    slot = np.empty(len(tx_index), np.int64)
+    lookup = sf._lookup
+    for j, i in enumerate(tx_index.tolist()):
+        who[j], slot[j] = lookup[log.frame(i)]
+    sender_id = sf.vehicle_ids[who]
+    rows = np.array([row_of[v] for v in sender_id.tolist()], np.int64)
+    counts = np.bincount(rows, minlength=len(senders)) if len(rows) else np.zeros(
+        len(senders), np.int64)
+    width = int(counts.max()) if len(counts) and counts.max() > 0 else 0
+    shape = (len(senders), width)
+    gen, arrive = np.full(shape, np.nan), np.full(shape, np.nan)
+    values = np.full(shape + (len(SIGNALS),), np.nan)
+    sigma = np.full(shape, np.nan)
+    slots = np.full(shape, -1, np.int64)
+    col = np.zeros(len(rows), np.int64)
+    seen = np.zeros(len(senders), np.int64)
+    for j, r in enumerate(rows.tolist()):  # rank of each frame within its sender
+        col[j] = seen[r]
+        seen[r] += 1
+    arrive[rows, col] = rx_time
+    mark = sf.sec_mark_ms[who, slot]
+    # secMark is ms within the minute: the content time is the latest such instant at or
+    # before the arrival (a frame is never a minute late)
+    rx_ms = np.floor(1000.0 * (sf.epoch_s + rx_time) + 1e-6).astype(np.int64)
+    gen[rows, col] = (rx_ms - np.mod(rx_ms - mark, 60000)) / 1000.0 - sf.epoch_s
+    values[rows, col] = sf.decoded[who, slot]
+    slots[rows, col] = slot
+    return Receptions(senders, gen, arrive, values, sigma, slots)
