@@ -10,7 +10,8 @@ back to the scenario's local ENU frame with pyproj). The frames do not depend on
 channel, so a sweep encodes and decodes each scenario once.
 
 :func:`broadcast` runs :func:`channel.simulate` with those frames (each radio sends slot
-``k`` at its random phase after ``k * DT_S``; a vehicle absent at a step is silent) and
+``k`` at its random phase after ``k * DT_S``, never before; a vehicle absent at a step is
+silent) and
 returns the log and the host's :class:`Receptions`: per sender, each received frame's
 content time (secMark, unwrapped against the arrival time), arrival time and decoded
 values. A received frame is looked up by its exact bytes among the frames decoded once:
@@ -36,7 +37,7 @@ from .dataset import Dataset
 from .geodesy import LocalFrame, Origin
 
 __all__ = ["ScenarioFrames", "Receptions", "BroadcastError", "encode_scenario",
-           "scenario_frames", "broadcast", "receptions"]
+           "scenario_frames", "on_air", "broadcast", "receptions"]
 
 #: Trajectory columns -> :func:`j2735.batch.encode_part_i_batch` SI columns.
 _COLUMNS = {
@@ -81,6 +82,10 @@ class ScenarioFrames:
         The secMark of each frame [ms] (-1 where nothing is sent).
     truth_xy : (n_veh, n_steps, 2) float64
         True ENU positions [m] (NaN when absent), for position-based drop models.
+    epoch_s : float
+        Seconds past a whole UTC minute at scenario time 0.
+    kind : str, maneuver_id : int or None
+        From the scenario's row.
     """
 
     scenario_id: str
@@ -93,10 +98,12 @@ class ScenarioFrames:
     sec_mark_ms: np.ndarray
     truth_xy: np.ndarray
     epoch_s: float = 0.0
+    kind: str = "recorded"
+    maneuver_id: int | None = None
 
     @property
     def seconds(self) -> float:
-        """Simulated duration [s]: every slot is sent before it ends."""
+        """The scenario's duration [s]: ``n_steps * DT_S``."""
         return self.n_steps * DT_S
 
     # FrameSource (channel.radio): slot k of a vehicle, None past the scenario's end
@@ -223,9 +230,11 @@ def encode_scenario(table: pa.Table, scenario: dict[str, Any], *,
             own[kk] = data
         frames.append(own)
         _decode_into(encoded, k, decoded[i], marks[i], frame)
-    host = scenario.get("host_id")
+    host, maneuver = scenario.get("host_id"), scenario.get("maneuver_id")
     return ScenarioFrames(sid, origin, vids, None if host is None else int(host), n_steps,
-                          frames, decoded, marks, truth, float(epoch_s))
+                          frames, decoded, marks, truth, float(epoch_s),
+                          scenario.get("kind", "recorded"),
+                          None if maneuver is None else int(maneuver))
 
 
 def _decode_into(encoded: list[bytes], k: np.ndarray, out: np.ndarray, marks: np.ndarray,
@@ -247,39 +256,74 @@ def _decode_into(encoded: list[bytes], k: np.ndarray, out: np.ndarray, marks: np
     marks[k] = [b.sec_mark_ms for b in bsms]
 
 
-def scenario_frames(ds: Dataset, *, epoch_s: float = 0.0) -> list[ScenarioFrames]:
-    """:func:`encode_scenario` for every scenario of ``ds``, in scenario order."""
+def scenario_frames(ds: Dataset, *, epoch_s: float = 0.0, scenario_ids=None,
+                    errors: list | None = None) -> list[ScenarioFrames]:
+    """:func:`encode_scenario` for every scenario of ``ds`` (or those of ``scenario_ids``),
+    in scenario order. With ``errors`` a list, a scenario that cannot be sent is appended
+    to it as ``(scenario_id, message)`` and skipped; otherwise its error is raised."""
     traj = ds.trajectories
-    ids = traj.column("scenario_id")
+    wanted = None if scenario_ids is None else set(scenario_ids)
+    scenarios = [row for row in ds.scenarios.to_pylist()
+                 if wanted is None or row["scenario_id"] in wanted]
+    groups = _row_groups(traj.column("scenario_id"))
     out = []
-    for scenario in ds.scenarios.to_pylist():
-        rows = traj.filter(pc.equal(ids, scenario["scenario_id"]))
-        out.append(encode_scenario(rows, scenario, epoch_s=epoch_s))
+    for scenario in scenarios:
+        rows = traj.take(groups.get(scenario["scenario_id"], np.empty(0, np.int64)))
+        try:
+            out.append(encode_scenario(rows, scenario, epoch_s=epoch_s))
+        except BroadcastError as exc:
+            if errors is None:
+                raise
+            errors.append((scenario["scenario_id"], str(exc)))
     return out
+
+
+def _row_groups(column: pa.ChunkedArray) -> dict[str, np.ndarray]:
+    """Row indices of each value of a string column (one pass, not a filter per value)."""
+    encoded = pc.dictionary_encode(column).combine_chunks()
+    codes = encoded.indices.to_numpy()
+    order = np.argsort(codes, kind="stable")
+    bounds = np.searchsorted(codes[order], np.arange(len(encoded.dictionary) + 1))
+    names = encoded.dictionary.to_pylist()
+    return {name: order[bounds[i]:bounds[i + 1]] for i, name in enumerate(names)}
+
+
+def on_air(sf: ScenarioFrames, drop: Any = None, seed: int | np.random.SeedSequence = 0,
+           *, latency: LatencyModel = LatencyModel(), jitter_s: float = 0.001) -> ReceptionLog:
+    """Run :func:`channel.simulate` with ``sf``'s frames; the reception log.
+
+    The channel's clock starts ``jitter_s`` after the scenario's time 0 (the log's times
+    are on it), so that no radio sends a slot before its content's instant: slot k goes
+    out between ``k * DT_S`` and ``k * DT_S + DT_S + 2 * jitter_s`` scenario time.
+    Position-based drop models get the true positions at each send's step.
+    """
+    start = float(jitter_s)
+    return simulate(sf.vehicle_ids.tolist(), sf.seconds + DT_S, drop, seed,
+                    frames=sf.source(), positions=lambda t: sf.positions(t + start),
+                    latency=latency, jitter_s=jitter_s, epoch_s=sf.epoch_s + start)
 
 
 def broadcast(sf: ScenarioFrames, drop: Any = None, seed: int | np.random.SeedSequence = 0,
               *, receiver: int | None = None, latency: LatencyModel = LatencyModel(),
               jitter_s: float = 0.001) -> tuple[ReceptionLog, Receptions]:
-    """Broadcast ``sf`` over the channel; the log and what ``receiver`` (default the host,
-    else the first vehicle) received.
+    """Broadcast ``sf`` over the channel (:func:`on_air`); the log and what ``receiver``
+    (default the host, else the first vehicle) received, on the scenario's clock.
 
-    ``drop`` is a drop model or spec (:func:`channel.parse_drop`); position-based models
-    get the true positions at each send's step.
+    ``drop`` is a drop model or spec (:func:`channel.parse_drop`).
     """
     if receiver is None:
         receiver = sf.host_id if sf.host_id is not None else int(sf.vehicle_ids[0])
     if int(receiver) not in sf._row:
         raise BroadcastError(f"scenario {sf.scenario_id}: receiver {receiver} is not one of "
                              f"its vehicles")
-    log = simulate(sf.vehicle_ids.tolist(), sf.seconds, drop, seed, frames=sf.source(),
-                   positions=sf.positions, latency=latency, jitter_s=jitter_s,
-                   epoch_s=sf.epoch_s)
-    return log, receptions(sf, log, int(receiver))
+    log = on_air(sf, drop, seed, latency=latency, jitter_s=jitter_s)
+    return log, receptions(sf, log, int(receiver), start_s=jitter_s)
 
 
-def receptions(sf: ScenarioFrames, log: ReceptionLog, receiver: int) -> Receptions:
-    """The frames ``receiver`` got in ``log``, decoded (see :class:`Receptions`)."""
+def receptions(sf: ScenarioFrames, log: ReceptionLog, receiver: int, *,
+               start_s: float = 0.0) -> Receptions:
+    """The frames ``receiver`` got in ``log``, decoded (see :class:`Receptions`); times on
+    the scenario's clock, which is ``start_s`` ahead of the log's."""
     senders = np.array([v for v in sf.vehicle_ids.tolist() if v != receiver], np.int64)
     row_of = {v: i for i, v in enumerate(senders.tolist())}
     # the receiver's column in the loss matrix: its rank among each sender's receivers
@@ -289,7 +333,7 @@ def receptions(sf: ScenarioFrames, log: ReceptionLog, receiver: int) -> Receptio
     got = (log.tx_sender != receiver)
     got[got] = ~log.lost[np.flatnonzero(got), column[got]]
     tx_index = np.flatnonzero(got)
-    rx_time = log.tx_time_s[tx_index] + log.tx_latency_s[tx_index]
+    rx_time = log.tx_time_s[tx_index] + log.tx_latency_s[tx_index] + start_s
     order = np.argsort(rx_time, kind="stable")
     tx_index, rx_time = tx_index[order], rx_time[order]
     who = np.empty(len(tx_index), np.int64)

@@ -32,8 +32,11 @@ def _user_errors() -> tuple[type[Exception], ...]:
     from sim.synthetic import SyntheticConfigError
 
     from channel import ChannelError
+    from predictor import PredictorError
+    from sim.broadcast import BroadcastError
 
-    return (CLIError, j2735.J2735Error, DatasetError, SyntheticConfigError, ChannelError)
+    return (CLIError, j2735.J2735Error, DatasetError, SyntheticConfigError, ChannelError,
+            PredictorError, BroadcastError)
 
 
 # --------------------------------------------------------------------------------------
@@ -300,8 +303,8 @@ def _write_run(result, out: str, args) -> None:
 def _simulate_dataset(args) -> int:
     """Each scenario of a dataset (or those named) over the channel, one run folder each:
     OUT/SCENARIO_ID/. A scenario that cannot be sent is reported and skipped."""
-    from channel import parse_drop, simulate
-    from sim.broadcast import BroadcastError, encode_scenario
+    from channel import parse_drop
+    from sim.broadcast import BroadcastError, encode_scenario, on_air
 
     drop = parse_drop(args.drop)
     ds = _read(args.data)
@@ -322,8 +325,7 @@ def _simulate_dataset(args) -> int:
             print(json.dumps({"scenario": sid, "error": str(exc)}))
             failed += 1
             continue
-        result = simulate(sf.vehicle_ids.tolist(), sf.seconds, drop, args.seed,
-                          frames=sf.source(), positions=sf.positions)
+        result = on_air(sf, drop, args.seed)
         _write_run(result, os.path.join(args.out, sid), args)
     return EXIT_RECORD_FAILED if failed else EXIT_OK
 
@@ -372,6 +374,45 @@ def cmd_channel_plot(args) -> int:
     out = args.out or os.path.join(args.dir, "channel.png")
     print(f"wrote {plot_channel(args.dir, out)}")
     return EXIT_OK
+
+
+# --------------------------------------------------------------------------------------
+# v2v reconstruct
+# --------------------------------------------------------------------------------------
+
+def cmd_reconstruct(args) -> int:
+    import pyarrow.parquet as pq
+
+    from channel import parse_drop
+    from predictor.estimators import parse_estimator
+    from sim import reconstruct
+    from sim.broadcast import scenario_frames
+
+    drop = parse_drop(args.drop)
+    estimators = [e.strip() for e in args.estimators.split(",") if e.strip()]
+    if not estimators:
+        raise CLIError("--estimators must name at least one estimator (zoh, linear, kalman)")
+    for spec in estimators:
+        parse_estimator(spec)
+    ds = _read(args.data)
+    failed: list[tuple[str, str]] = []
+    frames = scenario_frames(ds, errors=failed)
+    for sid, message in failed:
+        print(json.dumps({"scenario": sid, "error": message}))
+    if not frames:
+        raise CLIError(f"{args.data}: no scenario could be put on the air")
+    result = reconstruct.run(frames, drop, args.seed, estimators)
+    os.makedirs(args.out, exist_ok=True)
+    table = result.errors.replace_schema_metadata({"v2vsim.reconstruct": json.dumps({
+        "data": os.path.abspath(args.data), "drop": result.drop, "seed": args.seed,
+        "estimators": estimators, "scenarios": len(frames), "skipped": len(failed)})})
+    pq.write_table(table, os.path.join(args.out, "errors.parquet"))
+    figure = reconstruct.plot_example(result, os.path.join(args.out, "reconstruction.png"))
+    for row in table.to_pylist():
+        print(f"{row['estimator']:>10} {row['signal']:<20} rmse {row['rmse']:.4g} "
+              f"p90 {row['p90_abs']:.4g} n {row['n']}")
+    print(f"wrote {os.path.join(args.out, 'errors.parquet')} and {figure}")
+    return EXIT_RECORD_FAILED if failed else EXIT_OK
 
 
 # --------------------------------------------------------------------------------------
@@ -501,6 +542,22 @@ def build_parser() -> argparse.ArgumentParser:
     cplot.add_argument("dir", metavar="DIR", help="a folder written by 'channel simulate'")
     cplot.add_argument("--out", metavar="PNG", help="image to write (default DIR/channel.png)")
     cplot.set_defaults(func=cmd_channel_plot)
+
+    recon = commands.add_parser(
+        "reconstruct", parents=[common], help="rebuild lost BSMs with each estimator and score",
+        description="Broadcast every scenario of DIR through the channel with --drop, rebuild "
+                    "each remote vehicle's series at the host with each estimator (online, "
+                    "causal) and write OUT/errors.parquet (estimator, signal, rmse, p90_abs, "
+                    "n; SI units, position error in metres) and OUT/reconstruction.png.")
+    recon.add_argument("--data", required=True, metavar="DIR", help="a dataset folder")
+    recon.add_argument("--drop", default="bernoulli:p=0.4",
+                       help="drop model spec, as for 'v2v channel simulate' (bernoulli:p=0.4)")
+    recon.add_argument("--estimators", default="zoh,linear,kalman",
+                       help="comma-separated estimator specs (zoh,linear,kalman; parameters "
+                            "as kalman:q_accel=...)")
+    recon.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    recon.add_argument("--out", required=True, metavar="DIR", help="folder to write")
+    recon.set_defaults(func=cmd_reconstruct)
 
     demo = commands.add_parser("demo", parents=[common],
                                help="show a BSM encoded and decoded (the codec in one look)")

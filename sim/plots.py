@@ -17,7 +17,7 @@ from .dataset import Dataset  # noqa: E402
 from .geodesy import to_host_frame  # noqa: E402
 
 __all__ = ["vehicle_tracks", "relative_lateral_offset", "lane_change_profiles",
-           "plot_scenario", "plot_profiles", "plot_channel"]
+           "plot_scenario", "plot_profiles", "plot_channel", "plot_reconstruction"]
 
 
 def vehicle_tracks(ds: Dataset, scenario_id: str) -> dict[int, dict[str, np.ndarray]]:
@@ -169,6 +169,47 @@ def plot_channel(run_dir: str | Path, path: str | Path, max_links: int = 12) -> 
     timeline.set(xlabel="t [s]", title="receptions per link (gaps are losses)")
     fig.tight_layout()
     path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+_RECON_PANELS = (("steering_wheel_deg", "steering wheel angle [deg]"),
+                 ("speed_mps", "speed [m/s]"), ("heading_deg", "heading [deg]"))
+
+
+def plot_reconstruction(t_s: np.ndarray, sent: np.ndarray, received: np.ndarray,
+                        estimates: dict[str, np.ndarray], path: str | Path, *,
+                        title: str = "", drop: str = "") -> Path:
+    """The paper's Figures 8 to 10 in one picture: steering wheel angle, speed and heading
+    of one vehicle as sent (what an ideal channel delivers) against each estimator's
+    reconstruction under loss, with the lost slots marked.
+
+    ``t_s`` (n_steps,) [s]; ``sent`` (n_steps, len(SIGNALS)); ``received`` (n_steps,) bool;
+    ``estimates`` name -> (n_steps, len(SIGNALS)); signals in :data:`predictor.SIGNALS`
+    order.
+    """
+    from predictor import INDEX
+
+    fig, axes = plt.subplots(len(_RECON_PANELS), 1, figsize=(9, 8), sharex=True)
+    lost = ~np.asarray(received, bool)
+    for ax, (name, label) in zip(axes, _RECON_PANELS):
+        i = INDEX[name]
+        ax.plot(t_s, sent[:, i], color="black", lw=2.0, label="sent (ideal channel)")
+        for est, values in estimates.items():
+            ax.plot(t_s, values[:, i], lw=1.0, label=est)
+        if lost.any():
+            low = np.nanmin(sent[:, i]) if np.isfinite(sent[:, i]).any() else 0.0
+            ax.plot(t_s[lost], np.full(lost.sum(), low), "|", color="red", ms=6,
+                    label="lost")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=3, loc="best")
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(f"{title}{' - ' if title and drop else ''}{drop}")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

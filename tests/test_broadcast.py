@@ -53,13 +53,14 @@ def test_an_ideal_channel_brings_the_host_every_slot_of_every_other_vehicle(fram
     sf = frames[1]
     log, rx = broadcast(sf, None, seed=3)
     assert log.n_transmissions == len(sf.vehicle_ids) * sf.n_steps
+    assert log.tx_time_s.min() >= 0.0 and log.tx_time_s.max() < sf.seconds + 0.001
     assert rx.senders.tolist() == [v for v in sf.vehicle_ids.tolist() if v != sf.host_id]
     assert (rx.slot == np.arange(sf.n_steps)).all()  # in order, none missing
     np.testing.assert_allclose(rx.gen_time_s, rx.slot * 0.1, atol=1e-9)
     delay = rx.rx_time_s - rx.gen_time_s
-    # sent at the radio's phase (uniform in [0, 0.1) s, +/- 1 ms jitter) after the
+    # sent at the radio's phase (uniform in [0, 0.1) s, 0 to 2 ms jitter) after the
     # content's instant, heard 0.5 to 0.6 ms later
-    assert delay.min() >= 0.0 and delay.max() < 0.1 + 0.001 + 0.0006
+    assert delay.min() >= 0.0005 and delay.max() < 0.1 + 0.002 + 0.0006
     assert np.ptp(delay, axis=1).max() < 0.0022
     rows = [list(sf.vehicle_ids).index(v) for v in rx.senders]
     np.testing.assert_array_equal(rx.values, sf.decoded[rows])

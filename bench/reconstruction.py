@@ -1,0 +1,158 @@
+"""The reconstruction report (issue 5, item 4): each estimator's error against the truth,
+per signal, against drop rate for random and bursty loss, on synthetic scenarios and on
+the real NYC connected-vehicle pilot logs; and the paper's Figures 8 to 10 for one cut-in.
+
+Everything goes through the real stack (:mod:`sim.reconstruct`): BSM bytes, the SimPy
+channel with the drop model, the host's decode, the estimators online. The NYC logs have
+real gaps already: their BSMs are put on the 10 Hz grid (each to its nearest 0.1 s step,
+a shift of under 50 ms; a second frame on one step is dropped), broadcast with further
+drops, and scored only on the steps where a real BSM exists.
+
+Prints the RMSE of each estimator and its ratio to the zero-order hold's, and writes
+``OUT/report.parquet`` (drop model, rate, data, estimator, signal, rmse, p90_abs, n),
+``OUT/degradation.png`` and ``OUT/figures_8_10.png``. Usage::
+
+    python bench/reconstruction.py [--scenarios 300] [--seed 1] [--out bench-out/reconstruction]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:  # run as a script: make the packages importable
+    sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+import pyarrow as pa  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
+
+from bench.shared import shared_dir  # noqa: E402
+from sim import reconstruct  # noqa: E402
+from sim.broadcast import scenario_frames  # noqa: E402
+from sim.dataset import Dataset  # noqa: E402
+
+RATES = (0.2, 0.4, 0.6)
+BURST = 3.0
+SIGNALS_SHOWN = ("position_m", "speed_mps", "heading_deg", "yaw_rate_dps")
+
+
+def drop_spec(model: str, rate: float) -> str:
+    if model == "bernoulli":
+        return f"bernoulli:p={rate:g}"
+    return f"gilbert-elliott:loss={rate:g},burst={BURST:g}"
+
+
+def on_grid(ds: Dataset) -> Dataset:
+    """The dataset with each row moved to its nearest 0.1 s step (first row per step kept)."""
+    t = ds.trajectories
+    step = np.rint(t.column("t_s").to_numpy() / 0.1).astype(np.int64)
+    sid = t.column("scenario_id").to_pylist()
+    vid = t.column("vehicle_id").to_numpy()
+    seen, keep = set(), []
+    for i, key in enumerate(zip(sid, vid.tolist(), step.tolist())):
+        if key not in seen:
+            seen.add(key)
+            keep.append(i)
+    keep = np.array(keep, np.int64)
+    t = t.take(keep)
+    t = t.set_column(t.schema.get_field_index("t_s"), "t_s",
+                     pa.array(np.round(step[keep] * 0.1, 6), pa.float64()))
+    return Dataset(t, ds.scenarios, ds.meta)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenarios", type=int, default=300,
+                        help="synthetic scenarios (half cut-ins)")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--out", default="bench-out/reconstruction")
+    args = parser.parse_args(argv)
+    from sim.loaders import load_nyc
+    from sim.synthetic import GeneratorConfig, generate_dataset
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    half = args.scenarios // 2
+    synthetic = generate_dataset(GeneratorConfig(n_cut_in=half, n_lane_keep=args.scenarios - half),
+                                 args.seed)
+    sets = {"synthetic": scenario_frames(synthetic)}
+    nyc = shared_dir() / "data" / "nyc_cvp"
+    for name in ("nycdot-ima-event.json", "nycdot-fcw-event.json"):
+        if (nyc / name).is_file():
+            sets.setdefault("nyc", []).extend(scenario_frames(on_grid(load_nyc(nyc / name))))
+    print("scenarios: " + ", ".join(f"{k} {len(v)}" for k, v in sets.items()) +
+          f" ({time.perf_counter() - started:.1f} s to make and encode)")
+    rows = []
+    for data, frames in sets.items():
+        truth = None
+        if data == "nyc":  # score only where a real BSM exists: the frames as sent
+            truth = [sf.decoded for sf in frames]
+        for model in ("bernoulli", "gilbert-elliott"):
+            for rate in RATES:
+                spec = drop_spec(model, rate)
+                view = reconstruct.receive_all(frames, spec, args.seed, truths=truth)
+                estimates = reconstruct.reconstruct_all(view)
+                for r in reconstruct.errors_table(estimates, view.truth).to_pylist():
+                    rows.append({"data": data, "drop_model": model, "drop_rate": rate, **r})
+                if data == "synthetic" and model == "bernoulli" and rate == 0.4:
+                    result = reconstruct.ReconstructionRun(frames, view, estimates, None, spec)
+                    reconstruct.plot_example(result, out / "figures_8_10.png")
+    table = pa.Table.from_pylist(rows)
+    pq.write_table(table, out / "report.parquet")
+    _print(rows)
+    _plot(rows, out / "degradation.png")
+    print(f"wrote {out / 'report.parquet'}, {out / 'degradation.png'}, "
+          f"{out / 'figures_8_10.png'} in {time.perf_counter() - started:.1f} s")
+    return 0
+
+
+def _print(rows) -> None:
+    index = {(r["data"], r["drop_model"], r["drop_rate"], r["estimator"], r["signal"]): r
+             for r in rows}
+    for (data, model) in sorted({(r["data"], r["drop_model"]) for r in rows}):
+        print(f"\n{data}, {model}: RMSE (ratio to zoh)")
+        print(f"{'signal':<16}{'estimator':>10}" + "".join(f"{f'{rate:.0%} loss':>22}"
+                                                        for rate in RATES))
+        for signal in SIGNALS_SHOWN:
+            for est in reconstruct.DEFAULT_ESTIMATORS:
+                cells = []
+                for rate in RATES:
+                    r = index[(data, model, rate, est, signal)]
+                    z = index[(data, model, rate, "zoh", signal)]["rmse"]
+                    ratio = r["rmse"] / z if z else float("nan")
+                    cells.append(f"{r['rmse']:10.4g} ({ratio:5.2f}x)")
+                print(f"{signal:<16}{est:>10}" + "".join(f"{c:>22}" for c in cells))
+
+
+def _plot(rows, path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    datas = sorted({r["data"] for r in rows})
+    fig, axes = plt.subplots(len(datas), 2, figsize=(10, 3.6 * len(datas)), squeeze=False)
+    for i, data in enumerate(datas):
+        for j, model in enumerate(("bernoulli", "gilbert-elliott")):
+            ax = axes[i, j]
+            for est in reconstruct.DEFAULT_ESTIMATORS:
+                pts = sorted((r["drop_rate"], r["rmse"]) for r in rows
+                             if r["data"] == data and r["drop_model"] == model and
+                             r["estimator"] == est and r["signal"] == "position_m")
+                ax.plot(*zip(*pts), marker="o", label=est)
+            ax.set_title(f"{data}, {model}{f' (burst {BURST:g})' if j else ''}")
+            ax.set_xlabel("drop rate")
+            ax.set_ylabel("position RMSE [m]")
+            ax.grid(alpha=0.3)
+            ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

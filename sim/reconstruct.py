@@ -1,0 +1,245 @@
+"""Reconstruction through the real stack: scenario truth -> BSM bytes -> SimPy channel ->
+host decode -> estimators -> errors against the truth (issue 5, items 4 and 5).
+
+Each remote vehicle's series is rebuilt on the 10 Hz grid of its own slots (slot k is the
+truth at ``k * DT_S``): the host forms the estimate of slot k once that slot's frame is
+due, at ``k * DT_S + deadline`` with the deadline one period plus the send jitter and the
+longest latency, so an ideal channel gives every estimator the sent values exactly, and
+a lost frame is filled in from what came before (online, causal). The next slot's frame
+(content time after the grid time) is never used for the current one.
+
+Errors are per signal over every grid step where the truth exists and the estimator has
+an estimate (after the first frame heard): positions as the 2-D distance [m] (signal
+``position_m``), heading modulo 360 deg, the others in their SI unit.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from channel import LatencyModel
+from predictor import DT_S, INDEX, SIGNALS
+from predictor.estimators import Received, parse_estimator, reconstruct
+
+from .broadcast import Receptions, ScenarioFrames, broadcast
+
+__all__ = ["ERROR_SCHEMA", "ERROR_SIGNALS", "HostView", "host_view", "receive_all",
+           "reconstruct_all", "errors_table", "signal_errors", "scenario_key", "deadline_s",
+           "DEFAULT_ESTIMATORS", "ReconstructionRun", "run", "example_row", "plot_example"]
+
+DEFAULT_ESTIMATORS = ("zoh", "linear", "kalman")
+
+#: Signals scored, in table order: ``position_m`` is the 2-D position error [m].
+ERROR_SIGNALS = ("position_m", "speed_mps", "heading_deg", "steering_wheel_deg",
+                 "yaw_rate_dps", "accel_lon_mps2", "accel_lat_mps2")
+
+ERROR_SCHEMA = pa.schema([
+    pa.field("estimator", pa.string(), nullable=False),
+    pa.field("signal", pa.string(), nullable=False),
+    pa.field("rmse", pa.float64()),       # in the signal's SI unit
+    pa.field("p90_abs", pa.float64()),    # 90th percentile of the absolute error
+    pa.field("n", pa.int64(), nullable=False),
+])
+
+
+@dataclass(frozen=True, eq=False)
+class HostView:
+    """What the hosts of many scenarios received, stacked sender by sender, with the grid.
+
+    Row ``r`` is sender ``senders[r]`` of scenario ``scenario_index[r]``; grids are that
+    scenario's slots (padded by repeating the last time, ``valid`` False there).
+
+    Attributes
+    ----------
+    received : predictor.estimators.Received
+    grid_s, cutoff_s : (n_rows, n_steps) float64 [s]
+    valid : (n_rows, n_steps) bool
+        Grid steps inside the scenario.
+    truth : (n_rows, n_steps, len(SIGNALS)) float64
+        The sender's true values at each step (NaN when absent).
+    scenario_index : (n_rows,) int64, senders : (n_rows,) int64
+    """
+
+    received: Received
+    grid_s: np.ndarray
+    cutoff_s: np.ndarray
+    valid: np.ndarray
+    truth: np.ndarray
+    scenario_index: np.ndarray
+    senders: np.ndarray
+
+
+def scenario_key(scenario_id: str) -> int:
+    """A stable 63-bit number of a scenario id (its seed stream's spawn key)."""
+    return int.from_bytes(hashlib.blake2b(scenario_id.encode(), digest_size=8).digest(),
+                          "big") >> 1
+
+
+def deadline_s(latency: LatencyModel = LatencyModel(), jitter_s: float = 0.001) -> float:
+    """How long after a slot's content time its frame is surely due [s]."""
+    return DT_S + jitter_s + latency.max_s
+
+
+def host_view(frames: Sequence[ScenarioFrames], receptions: Sequence[Receptions],
+              truths: Sequence[np.ndarray], *, latency: LatencyModel = LatencyModel(),
+              jitter_s: float = 0.001) -> HostView:
+    """Stack per-scenario receptions (and the senders' truth series, each (n_veh, n_steps,
+    len(SIGNALS)) in ``frames[i].vehicle_ids`` order) into one :class:`HostView`."""
+    rows = [(i, r) for i, rx in enumerate(receptions) for r in range(len(rx.senders))]
+    n_rows = len(rows)
+    width = max((rx.gen_time_s.shape[1] for rx in receptions), default=0)
+    steps = max((sf.n_steps for sf in frames), default=0)
+    gen = np.full((n_rows, width), np.nan)
+    arrive = np.full((n_rows, width), np.nan)
+    values = np.full((n_rows, width, len(SIGNALS)), np.nan)
+    sigma = np.full((n_rows, width), np.nan)
+    grid = np.empty((n_rows, steps))
+    valid = np.zeros((n_rows, steps), bool)
+    truth = np.full((n_rows, steps, len(SIGNALS)), np.nan)
+    scenario_index = np.empty(n_rows, np.int64)
+    senders = np.empty(n_rows, np.int64)
+    for row, (i, r) in enumerate(rows):
+        rx, sf = receptions[i], frames[i]
+        m = rx.gen_time_s.shape[1]
+        gen[row, :m], arrive[row, :m] = rx.gen_time_s[r], rx.rx_time_s[r]
+        values[row, :m], sigma[row, :m] = rx.values[r], rx.pos_sigma_m[r]
+        k = np.minimum(np.arange(steps), sf.n_steps - 1)
+        grid[row] = k * DT_S
+        valid[row, :sf.n_steps] = True
+        vrow = int(np.searchsorted(sf.vehicle_ids, rx.senders[r]))
+        truth[row, :sf.n_steps] = truths[i][vrow]
+        scenario_index[row], senders[row] = i, rx.senders[r]
+    received = Received(gen, arrive, values, sigma)
+    return HostView(received, grid, grid + deadline_s(latency, jitter_s), valid, truth,
+                    scenario_index, senders)
+
+
+def receive_all(frames: Sequence[ScenarioFrames], drop: Any, seed: int, *,
+                latency: LatencyModel = LatencyModel(), jitter_s: float = 0.001,
+                truths: Sequence[np.ndarray] | None = None) -> HostView:
+    """Broadcast every scenario and stack what each host received. A scenario's channel
+    draws from the seed stream ``(seed, scenario_key(id))``: the same whichever other
+    scenarios run. ``truths`` defaults to the decoded frames, i.e. what each lost packet
+    would have said."""
+    receptions = []
+    for sf in frames:
+        stream = np.random.SeedSequence(seed, spawn_key=(scenario_key(sf.scenario_id),))
+        _, rx = broadcast(sf, drop, stream, latency=latency, jitter_s=jitter_s)
+        receptions.append(rx)
+    truths = truths if truths is not None else [sf.decoded for sf in frames]
+    return host_view(frames, receptions, truths, latency=latency, jitter_s=jitter_s)
+
+
+def reconstruct_all(view: HostView, estimators: Iterable[str] = DEFAULT_ESTIMATORS, *,
+                    mode: str = "online") -> dict[str, np.ndarray]:
+    """Each estimator's reconstruction of every row of ``view``: name -> (n_rows, n_steps,
+    len(SIGNALS)) (NaN outside the scenario's steps)."""
+    out = {}
+    for spec in estimators:
+        est = parse_estimator(spec)
+        cutoff = view.cutoff_s if mode == "online" else None
+        values = reconstruct(view.received, view.grid_s, est, mode=mode,
+                             cutoff_s=cutoff).values.copy()
+        values[~view.valid] = np.nan
+        out[spec] = values
+    return out
+
+
+def signal_errors(estimate: np.ndarray, truth: np.ndarray) -> dict[str, np.ndarray]:
+    """Absolute errors per :data:`ERROR_SIGNALS` (flattened, NaN pairs dropped)."""
+    out = {}
+    d = estimate[..., [INDEX["x_m"], INDEX["y_m"]]] - truth[..., [INDEX["x_m"], INDEX["y_m"]]]
+    err = np.hypot(d[..., 0], d[..., 1]).ravel()
+    out["position_m"] = err[~np.isnan(err)]
+    for name in ERROR_SIGNALS[1:]:
+        e = estimate[..., INDEX[name]] - truth[..., INDEX[name]]
+        if name == "heading_deg":
+            e = (e + 180.0) % 360.0 - 180.0
+        e = np.abs(e).ravel()
+        out[name] = e[~np.isnan(e)]
+    return out
+
+
+def errors_table(reconstructions: dict[str, np.ndarray], truth: np.ndarray) -> pa.Table:
+    """RMSE, P90 of the absolute error and count per estimator and signal
+    (:data:`ERROR_SCHEMA`)."""
+    rows = []
+    for name, estimate in reconstructions.items():
+        for signal, err in signal_errors(estimate, truth).items():
+            n = int(err.size)
+            rows.append({"estimator": name, "signal": signal,
+                         "rmse": float(np.sqrt(np.mean(err ** 2))) if n else None,
+                         "p90_abs": float(np.percentile(err, 90)) if n else None, "n": n})
+    return pa.Table.from_pylist(rows, schema=ERROR_SCHEMA)
+
+
+@dataclass(frozen=True, eq=False)
+class ReconstructionRun:
+    """One drop spec through the stack: the host view, each estimator's reconstruction
+    and the error table."""
+
+    frames: list
+    view: HostView
+    estimates: dict[str, np.ndarray]
+    errors: pa.Table
+    drop: str
+
+
+def run(frames: Sequence[ScenarioFrames], drop: Any, seed: int,
+        estimators: Iterable[str] = DEFAULT_ESTIMATORS, *,
+        latency: LatencyModel = LatencyModel(), jitter_s: float = 0.001) -> ReconstructionRun:
+    """Broadcast ``frames`` with ``drop``, reconstruct with each estimator, score."""
+    from channel import parse_drop
+
+    model = parse_drop(drop) if isinstance(drop, str) else drop
+    names = list(estimators)
+    for spec in names:  # every spec checked before anything runs
+        parse_estimator(spec)
+    view = receive_all(frames, model, seed, latency=latency, jitter_s=jitter_s)
+    estimates = reconstruct_all(view, names)
+    return ReconstructionRun(list(frames), view, estimates, errors_table(estimates, view.truth),
+                             getattr(model, "spec", str(drop)))
+
+
+def example_row(result: ReconstructionRun, scenario_id: str | None = None) -> int:
+    """The row of the view to draw: the maneuvering vehicle of ``scenario_id`` (default the
+    first cut-in, else the first scenario), else that scenario's first sender."""
+    frames = result.frames
+    if scenario_id is None:
+        cut_ins = [i for i, sf in enumerate(frames) if sf.kind == "cut_in"]
+        index = cut_ins[0] if cut_ins else 0
+    else:
+        ids = [sf.scenario_id for sf in frames]
+        if scenario_id not in ids:
+            raise ValueError(f"scenario {scenario_id!r} is not among the scenarios run")
+        index = ids.index(scenario_id)
+    rows = np.flatnonzero(result.view.scenario_index == index)
+    if rows.size == 0:
+        raise ValueError(f"scenario {frames[index].scenario_id!r} has no sender to draw")
+    target = frames[index].maneuver_id
+    match = rows[result.view.senders[rows] == target] if target is not None else rows[:0]
+    return int(match[0] if match.size else rows[0])
+
+
+def plot_example(result: ReconstructionRun, path, scenario_id: str | None = None):
+    """Figures 8 to 10 of the paper for one vehicle (see :func:`sim.plots.plot_reconstruction`)."""
+    from .plots import plot_reconstruction
+
+    row = example_row(result, scenario_id)
+    view = result.view
+    steps = view.valid[row]
+    received = np.zeros(int(steps.sum()), bool)
+    gen = view.received.gen_time_s[row]
+    slots = np.rint(gen[~np.isnan(gen)] / DT_S).astype(np.int64)
+    received[slots[(slots >= 0) & (slots < received.size)]] = True
+    sf = result.frames[int(view.scenario_index[row])]
+    return plot_reconstruction(
+        view.grid_s[row][steps], view.truth[row][steps], received,
+        {name: values[row][steps] for name, values in result.estimates.items()}, path,
+        title=f"{sf.scenario_id}, vehicle {int(view.senders[row])}", drop=result.drop)

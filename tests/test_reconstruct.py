@@ -1,0 +1,98 @@
+"""Reconstruction through the whole stack (sim.reconstruct, `v2v reconstruct`): truth ->
+bytes -> SimPy channel -> host decode -> estimators -> errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from sim import reconstruct
+from sim.broadcast import scenario_frames
+from sim.cli import main
+from sim.dataset import write_dataset
+from sim.synthetic import GeneratorConfig, generate_dataset
+
+
+@pytest.fixture(scope="module")
+def dataset():
+    return generate_dataset(GeneratorConfig(n_cut_in=4, n_lane_keep=2, duration_s=15.0), 8)
+
+
+@pytest.fixture(scope="module")
+def frames(dataset):
+    return scenario_frames(dataset)
+
+
+def _rmse(table, estimator, signal):
+    rows = [r for r in table.to_pylist()
+            if r["estimator"] == estimator and r["signal"] == signal]
+    assert len(rows) == 1
+    return rows[0]["rmse"]
+
+
+def test_an_ideal_channel_gives_every_estimator_the_sent_values(frames):
+    result = reconstruct.run(frames, "none", 1)
+    assert set(result.errors.column("estimator").to_pylist()) == {"zoh", "linear", "kalman"}
+    assert result.errors.column("signal").to_pylist()[:7] == list(reconstruct.ERROR_SIGNALS)
+    assert max(result.errors.column("rmse").to_pylist()) < 1e-9
+    n = result.errors.column("n").to_pylist()
+    assert len(set(n)) == 1 and n[0] == int(result.view.valid.sum())
+
+
+def test_losses_cost_the_zero_order_hold_and_the_kalman_filter_recovers(frames):
+    zoh = []
+    for p in (0.2, 0.4, 0.6):
+        result = reconstruct.run(frames, f"bernoulli:p={p}", 3, ["zoh", "kalman"])
+        zoh.append(_rmse(result.errors, "zoh", "position_m"))
+        # between two frames a car at ~25 m/s moves metres: holding costs that, the CTRA
+        # filter predicts it
+        assert _rmse(result.errors, "kalman", "position_m") < 0.3 * zoh[-1]
+    assert zoh[0] < zoh[1] < zoh[2]
+
+
+def test_the_channel_draws_per_scenario_streams(frames, dataset):
+    a = reconstruct.receive_all(frames, "bernoulli:p=0.4", 5)
+    b = reconstruct.receive_all(frames[2:], "bernoulli:p=0.4", 5)
+    rows_a = a.scenario_index >= 2
+    np.testing.assert_array_equal(a.received.rx_time_s[rows_a][:, :b.received.rx_time_s.shape[1]],
+                                  b.received.rx_time_s[:, :a.received.rx_time_s.shape[1]])
+    c = reconstruct.receive_all(frames, "bernoulli:p=0.4", 6)
+    assert not np.array_equal(np.isnan(a.received.rx_time_s), np.isnan(c.received.rx_time_s))
+
+
+def test_v2v_reconstruct_end_to_end(capsys, tmp_path, dataset):
+    write_dataset(dataset, tmp_path / "syn")
+    code = main(["reconstruct", "--data", str(tmp_path / "syn"), "--drop",
+                 "gilbert-elliott:loss=0.4,burst=3", "--estimators", "zoh,kalman",
+                 "--seed", "2", "--out", str(tmp_path / "out")])
+    out = capsys.readouterr().out.splitlines()
+    assert code == 0
+    table = pq.read_table(tmp_path / "out" / "errors.parquet")
+    assert table.schema.names == ["estimator", "signal", "rmse", "p90_abs", "n"]
+    assert table.num_rows == 2 * len(reconstruct.ERROR_SIGNALS)
+    meta = json.loads(table.schema.metadata[b"v2vsim.reconstruct"])
+    assert meta["drop"] == "gilbert-elliott:loss=0.4,burst=3" and meta["seed"] == 2
+    assert (tmp_path / "out" / "reconstruction.png").stat().st_size > 10_000
+    assert out[-1].startswith("wrote ")
+    again = main(["reconstruct", "--data", str(tmp_path / "syn"), "--drop",
+                  "gilbert-elliott:loss=0.4,burst=3", "--estimators", "zoh,kalman",
+                  "--seed", "2", "--out", str(tmp_path / "again")])
+    assert again == 0
+    assert pq.read_table(tmp_path / "again" / "errors.parquet").equals(table)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--estimators", "zoh,telepathy"], "telepathy"),
+    (["--estimators", "kalman:q=3"], "unknown parameter 'q'"),
+    (["--drop", "bernoulli:p=2"], "p"),
+])
+def test_v2v_reconstruct_bad_arguments_are_one_line(capsys, tmp_path, dataset, argv, message):
+    write_dataset(dataset, tmp_path / "syn")
+    code = main(["reconstruct", "--data", str(tmp_path / "syn"), "--out",
+                 str(tmp_path / "out"), *argv])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and err[0].startswith("error: ") and message in err[0]
+    assert not (tmp_path / "out").exists()
