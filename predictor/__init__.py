@@ -9,8 +9,14 @@ lengths) and :class:`predictor.windows.Windows` (what every predictor takes).
 from .errors import ConfigError, InputError, ModelFolderError, PredictorError
 from .signals import DT_S, HISTORY, HORIZON, INDEX, SIGNALS
 from .windows import Predictor, Windows, from_host_frame, to_host_frame
+from .split import split_by_scenario
+from .kinematic import BASELINES, CTRA, CTRV, ConstantAcceleration, ConstantVelocity, Kinematic
+from .metrics import score, score_summary
 
 __all__ = [
     "ConfigError", "DT_S", "HISTORY", "HORIZON", "INDEX", "InputError", "ModelFolderError",
     "Predictor", "PredictorError", "SIGNALS", "Windows", "from_host_frame", "to_host_frame",
+    "split_by_scenario",
+    "BASELINES", "CTRA", "CTRV", "ConstantAcceleration", "ConstantVelocity", "Kinematic",
+    "score", "score_summary",
 ]
