@@ -333,6 +333,47 @@ def cmd_channel_plot(args) -> int:
 
 
 # --------------------------------------------------------------------------------------
+# v2v evaluate
+# --------------------------------------------------------------------------------------
+
+def cmd_evaluate(args) -> int:
+    from predictor.errors import PredictorError
+    from sim.evaluate import evaluate
+
+    try:
+        info = evaluate(args.data, args.out, model=args.model, windows=args.windows,
+                        seed=args.seed, n_boot=args.n_boot)
+    except PredictorError as exc:
+        raise CLIError(str(exc)) from None
+    print(f"evaluated {', '.join(info['models'])} on {info['n_windows']} window(s) of "
+          f"{info['n_scenarios']} scenario(s) ({info['windows']}, split {info['split']})")
+    for path in info["files"]:
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
+def _add_evaluate(commands, common) -> None:
+    ev = commands.add_parser(
+        "evaluate", parents=[common], help="score the kinematic baselines (and a trained "
+                                           "model) on a dataset's prediction windows",
+        description="Predict 1 s ahead on every window of DIR with the baselines kinematic, "
+                    "cv, ca, ctrv and ctra (and --model); write OUT/metrics.parquet "
+                    "(per-step P90 and RMSE of the longitudinal and lateral error with "
+                    "bootstrap 95%% intervals), OUT/summary.parquet (ADE, FDE) and figures. "
+                    "When DIR is the data the model was trained on, only its test split.")
+    ev.add_argument("--data", required=True, metavar="DIR", help="dataset folder")
+    ev.add_argument("--out", required=True, metavar="DIR", help="folder to write")
+    ev.add_argument("--model", metavar="MODEL", help="a saved model folder (default: the "
+                                                     "baselines only)")
+    ev.add_argument("--windows", choices=("all", "lane_change"), default="all",
+                    help="all windows (default) or those around the lane changes of "
+                         "'v2v scenarios events'")
+    ev.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
+    ev.add_argument("--n-boot", type=int, default=200, help="bootstrap replicates (200)")
+    ev.set_defaults(func=cmd_evaluate)
+
+
+# --------------------------------------------------------------------------------------
 # Parser
 # --------------------------------------------------------------------------------------
 
@@ -453,6 +494,8 @@ def build_parser() -> argparse.ArgumentParser:
     cplot.add_argument("dir", metavar="DIR", help="a folder written by 'channel simulate'")
     cplot.add_argument("--out", metavar="PNG", help="image to write (default DIR/channel.png)")
     cplot.set_defaults(func=cmd_channel_plot)
+
+    _add_evaluate(commands, common)
 
     demo = commands.add_parser("demo", parents=[common],
                                help="show a BSM encoded and decoded (the codec in one look)")
