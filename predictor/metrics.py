@@ -92,40 +92,52 @@ def _check(predictions, windows, n_boot) -> None:
                           f"[0, inf). Got {n_boot!r} instead.")
 
 
-def _weights(windows: Windows, seed, n_boot: int) -> np.ndarray:
-    """(n_boot, n) int32: how often each window's scenario was drawn in each replicate."""
+def _draws(windows: Windows, seed, n_boot: int) -> tuple[np.ndarray, np.ndarray]:
+    """(counts (n_boot, n_scenarios) int32: how often each scenario was drawn in each
+    replicate; code (n,) int: each window's scenario)."""
     _, code = np.unique(windows.scenario_id.astype(str), return_inverse=True)
     n_scen = int(code.max()) + 1 if len(code) else 0
     if n_boot == 0 or n_scen == 0:
-        return np.zeros((n_boot, len(code)), np.int32)
+        return np.zeros((n_boot, max(n_scen, 1)), np.int32), code
     rng = np.random.default_rng(seed)
     draws = rng.integers(n_scen, size=(n_boot, n_scen))
     flat = draws + n_scen * np.arange(n_boot)[:, None]
     counts = np.bincount(flat.ravel(), minlength=n_boot * n_scen).reshape(n_boot, n_scen)
-    return counts[:, code].astype(np.int32)
+    return counts.astype(np.int32), code
 
 
-def _weighted_mean(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """(B, C) means of the columns of `values` (n, C), NaN ignored, under each weight row."""
+def _weighted_mean(values: np.ndarray, counts: np.ndarray, code: np.ndarray) -> np.ndarray:
+    """(B, C) means of the columns of `values` (n, C), NaN ignored, each window weighted by
+    its scenario's count in each replicate (row of `counts`, (B, n_scenarios))."""
     ok = np.isfinite(values)
-    num = weights @ np.where(ok, values, 0.0)
-    den = weights.astype(float) @ ok
+    n_scen = counts.shape[1]
+    # per-scenario sums first: (n_scenarios, C), then one small matrix product
+    num = np.zeros((n_scen, values.shape[1]))
+    den = np.zeros((n_scen, values.shape[1]))
+    np.add.at(num, code, np.where(ok, values, 0.0))
+    np.add.at(den, code, ok.astype(float))
+    num, den = counts @ num, counts @ den
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(den > 0, num / np.where(den > 0, den, 1), np.nan)
 
 
-def _weighted_quantile(values: np.ndarray, weights: np.ndarray, q: float) -> np.ndarray:
-    """(B, C) inverted-cdf q-quantiles of the columns of `values` (n, C), NaN ignored."""
-    out = np.full((weights.shape[0], values.shape[1]), np.nan)
+def _weighted_quantile(values: np.ndarray, counts: np.ndarray, code: np.ndarray,
+                       q: float) -> np.ndarray:
+    """(B, C) inverted-cdf q-quantiles of the columns of `values` (n, C), NaN ignored,
+    weights as in :func:`_weighted_mean`: the quantile of the resampled windows."""
+    out = np.full((counts.shape[0], values.shape[1]), np.nan)
+    if values.shape[0] == 0:
+        return out
     for c in range(values.shape[1]):
         col = values[:, c]
         ok = np.isfinite(col)
-        order = np.argsort(np.where(ok, col, np.inf), kind="stable")
-        w = weights[:, order] * ok[order]
-        cum = np.cumsum(w, axis=1, dtype=np.int64)
-        total = cum[:, -1] if cum.shape[1] else np.zeros(len(w), np.int64)
-        k = np.argmax(cum >= q * total[:, None], axis=1) if cum.shape[1] else total
-        out[:, c] = np.where(total > 0, col[order][k] if cum.shape[1] else np.nan, np.nan)
+        if not ok.any():
+            continue
+        order = np.flatnonzero(ok)[np.argsort(col[ok], kind="stable")]
+        cum = np.cumsum(counts[:, code[order]], axis=1, dtype=np.int32)  # (B, n_ok)
+        total = cum[:, -1]
+        k = np.minimum((cum < q * total[:, None]).sum(axis=1), len(order) - 1)
+        out[:, c] = np.where(total > 0, col[order][k], np.nan)
     return out
 
 
@@ -158,8 +170,8 @@ def score(predictions: dict[str, np.ndarray], windows: Windows, *, seed=0,
     pyarrow.Table in :data:`METRICS_SCHEMA`, rows model x step x axis.
     """
     _check(predictions, windows, n_boot)
-    weights = _weights(windows, seed, n_boot)
-    ones = np.ones((1, len(windows)), np.int32)
+    counts, code = _draws(windows, seed, n_boot)
+    one = (np.ones((1, 1), np.int32), np.zeros(len(windows), np.int64))
     rows: dict[str, list] = {name: [] for name in METRICS_SCHEMA.names}
     for model, prediction in predictions.items():
         err = errors_host(prediction, windows)                       # (n, H, 2)
@@ -167,11 +179,11 @@ def score(predictions: dict[str, np.ndarray], windows: Windows, *, seed=0,
                                    np.hypot(err[..., 0], err[..., 1])], axis=1)  # (n, 3H)
         squared = np.concatenate([err[..., 0] ** 2, err[..., 1] ** 2,
                                   err[..., 0] ** 2 + err[..., 1] ** 2], axis=1)
-        p90 = _weighted_quantile(absolute, ones, _Q)[0]
-        p90_lo, p90_hi = _interval(_weighted_quantile(absolute, weights, _Q))
-        rmse = np.sqrt(_weighted_mean(squared, ones)[0])
-        rmse_lo, rmse_hi = _interval(np.sqrt(_weighted_mean(squared, weights)))
-        mean_abs = _weighted_mean(absolute, ones)[0]
+        p90 = _weighted_quantile(absolute, *one, _Q)[0]
+        p90_lo, p90_hi = _interval(_weighted_quantile(absolute, counts, code, _Q))
+        rmse = np.sqrt(_weighted_mean(squared, *one)[0])
+        rmse_lo, rmse_hi = _interval(np.sqrt(_weighted_mean(squared, counts, code)))
+        mean_abs = _weighted_mean(absolute, *one)[0]
         n = np.isfinite(absolute).sum(axis=0)
         for c in range(3 * HORIZON):
             axis, step = AXES[c // HORIZON], c % HORIZON + 1
@@ -190,15 +202,15 @@ def score_summary(predictions: dict[str, np.ndarray], windows: Windows, *, seed=
     displacement at the last step) [m] of every model, with scenario-bootstrap 95% intervals;
     windows with a non-finite prediction are left out. :data:`SUMMARY_SCHEMA`."""
     _check(predictions, windows, n_boot)
-    weights = _weights(windows, seed, n_boot)
-    ones = np.ones((1, len(windows)), np.int32)
+    counts, code = _draws(windows, seed, n_boot)
+    one = (np.ones((1, 1), np.int32), np.zeros(len(windows), np.int64))
     rows: dict[str, list] = {name: [] for name in SUMMARY_SCHEMA.names}
     for model, prediction in predictions.items():
         err = errors_host(prediction, windows)
         dist = np.hypot(err[..., 0], err[..., 1])                   # (n, H)
         both = np.stack([dist.mean(axis=1), dist[:, -1]], axis=1)   # NaN if any step is
-        point = _weighted_mean(both, ones)[0]
-        lo, hi = _interval(_weighted_mean(both, weights))
+        point = _weighted_mean(both, *one)[0]
+        lo, hi = _interval(_weighted_mean(both, counts, code))
         for name, value in (("model", model), ("ade_m", point[0]), ("ade_lo_m", lo[0]),
                             ("ade_hi_m", hi[0]), ("fde_m", point[1]), ("fde_lo_m", lo[1]),
                             ("fde_hi_m", hi[1]), ("n", int(np.isfinite(both[:, 0]).sum()))):

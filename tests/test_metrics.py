@@ -112,5 +112,7 @@ def test_weighted_quantile_is_the_quantile_of_the_repeated_sample(values, data):
     if sum(weights) == 0:
         weights[0] = 1
     v = np.array(values)[:, None]
-    got = _weighted_quantile(v, np.array([weights], np.int32), 0.9)[0, 0]
+    # one scenario per value, drawn `weights` times
+    got = _weighted_quantile(v, np.array([weights], np.int32), np.arange(len(values)), 0.9)
+    got = got[0, 0]
     assert got == np.quantile(np.repeat(v[:, 0], weights), 0.9, method="inverted_cdf")
