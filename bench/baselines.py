@@ -20,7 +20,9 @@ from __future__ import annotations
 import argparse
 import time
 
-import shared  # noqa: F401, I001 - puts the repository on sys.path
+import shared  # noqa: I001 - puts the repository on sys.path
+
+ROOT = shared.ROOT
 
 import numpy as np  # noqa: E402
 import pyarrow.compute as pc  # noqa: E402
