@@ -26,8 +26,8 @@ Missing signals at ``t0`` (NaN) are derived from the history's positions rather 
 predicting NaN: speed and heading from the last displacement ``p[t0] - p[t0 - 0.1 s]``, yaw
 rate from the last heading difference (of the heading signal where both samples have it,
 else of the displacement headings), longitudinal acceleration from the last speed
-difference (likewise); a rate that still cannot be had is taken as 0. Positions missing at
-``t0`` give NaN predictions.
+difference (likewise); a rate that still cannot be had is taken as 0, and the heading of a
+standing vehicle as 0 (it does not move). Positions missing at ``t0`` give NaN predictions.
 """
 
 from __future__ import annotations
@@ -81,6 +81,7 @@ def initial_state(windows: Windows) -> State:
     speed = np.where(np.isfinite(speed), speed, fd_speed[:, -1])
     heading = np.radians(h[:, :, INDEX["heading_deg"]])
     psi = np.where(np.isfinite(heading[:, -1]), heading[:, -1], fd_psi[:, -1])
+    psi = np.where(np.isnan(psi) & (speed == 0), 0.0, psi)  # standing: any direction
     omega = np.radians(h[:, -1, INDEX["yaw_rate_dps"]])
     d_sig = _wrap(heading[:, -1] - heading[:, -2]) / DT_S
     d_fd = _wrap(fd_psi[:, -1] - fd_psi[:, -2]) / DT_S
@@ -222,7 +223,7 @@ class Kinematic:
         """(n,) road-wheel angle phi [rad, positive right]: steering wheel / ratio, or from
         the yaw rate, ``atan(L * omega / v)``, where the steering wheel is unavailable."""
         from_wheel = np.radians(s.steering_wheel_deg) / self.steering_ratio
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             from_yaw = np.where(s.speed > 0, np.arctan(self.wheelbase_m * s.omega / s.speed),
                                 0.0)
         return np.where(np.isfinite(from_wheel), from_wheel, from_yaw)
@@ -231,7 +232,10 @@ class Kinematic:
         """(n, HORIZON, 2) ENU positions [m]."""
         self._check()
         s = initial_state(windows)
-        turn = s.speed * np.tan(self.road_wheel_angle(s)) / self.wheelbase_m  # clockwise
+        phi = self.road_wheel_angle(s)
+        turn = s.speed * np.tan(phi) / self.wheelbase_m  # [rad/s], clockwise
+        # without steering, v tan(atan(L omega / v)) / L is omega itself: take it exactly
+        turn = np.where(np.isfinite(s.steering_wheel_deg), turn, s.omega)
         return ctrv_positions(s, omega=turn)
 
     def __repr__(self) -> str:

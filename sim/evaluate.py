@@ -187,15 +187,16 @@ def plot_cut_in(window: Windows, predictions: dict[str, np.ndarray], metrics: pa
     """One window in the host frame: the target's history and true future, every model's
     prediction, and `primary`'s prediction with boxes of +-P90 longitudinal x lateral error
     at each step (the paper's Figure 5)."""
+    last = window.history[:, -1:, :2]
     hx, hy = window.host_frame(window.history[:, :, :2])
-    fx, fy = window.host_frame(window.future)
+    fx, fy = window.host_frame(np.concatenate([last, window.future], axis=1))
     fig, ax = plt.subplots(figsize=(8.0, 4.0))
     ax.add_patch(Rectangle((-2.4, -0.95), 4.8, 1.9, color="0.6", label="host (t0)"))
     ax.plot(hx[0], hy[0], "k.-", lw=1, ms=3, label="history (1.5 s)")
     ax.plot(fx[0], fy[0], "k-", lw=2, label="true future (1 s)")
     p90 = {(r["model"], r["step"], r["axis"]): r["p90_abs_m"] for r in metrics.to_pylist()}
     for model, pred in predictions.items():
-        px, py = window.host_frame(pred)
+        px, py = window.host_frame(np.concatenate([last, pred], axis=1))  # from t0 on
         color = _COLORS.get(model, "black")
         ax.plot(px[0], py[0], "--" if model != primary else "-", color=color,
                 lw=2 if model == primary else 1, label=model)
@@ -204,7 +205,7 @@ def plot_cut_in(window: Windows, predictions: dict[str, np.ndarray], metrics: pa
                 dl = p90.get((model, k + 1, "longitudinal"), np.nan)
                 dt = p90.get((model, k + 1, "lateral"), np.nan)
                 if np.isfinite(dl) and np.isfinite(dt):
-                    ax.add_patch(Rectangle((px[0, k] - dl, py[0, k] - dt), 2 * dl, 2 * dt,
+                    ax.add_patch(Rectangle((px[0, k + 1] - dl, py[0, k + 1] - dt), 2 * dl, 2 * dt,
                                            fill=False, ec=color, lw=0.7, alpha=0.8))
     ax.set_xlabel("longitudinal, along the host heading [m]")
     ax.set_ylabel("lateral, left [m]")

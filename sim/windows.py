@@ -111,11 +111,12 @@ def scenario_series(ds: Dataset) -> list[ScenarioSeries]:
     trajectory rows are left out.
     """
     tr = ds.trajectories
-    names = tr.column("scenario_id").to_numpy(zero_copy_only=False).astype(str)
     order_names = np.asarray(ds.scenario_ids, dtype=str)
     lookup = {s: k for k, s in enumerate(order_names)}
-    uniq, inv = np.unique(names, return_inverse=True)
-    code = np.array([lookup[s] for s in uniq], dtype=np.int64)[inv] if len(uniq) else \
+    encoded = pc.dictionary_encode(tr.column("scenario_id")).combine_chunks()
+    uniq = encoded.dictionary.to_pylist()
+    code = np.array([lookup[s] for s in uniq], dtype=np.int64)[
+        encoded.indices.to_numpy(zero_copy_only=False).astype(np.int64)] if len(uniq) else \
         np.zeros(0, np.int64)
     vehicle = tr.column("vehicle_id").to_numpy().astype(np.int64)
     t = tr.column("t_s").to_numpy()
