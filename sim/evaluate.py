@@ -14,7 +14,9 @@ Writes into the output folder:
 
 With a model whose folder records ``data_id`` equal to :func:`sim.windows.dataset_id` of the
 data, only the test split (:func:`predictor.split.split_by_scenario` with the model's
-``split_seed``) is evaluated; otherwise every window of the data.
+``split_seed``) is evaluated; otherwise every window of the data. Lane-change windows are
+those around the events of ``DIR/events.parquet`` (``v2v scenarios events``) where it
+exists, else of :func:`sim.events.find_lane_changes` run on the data.
 """
 
 from __future__ import annotations
@@ -78,10 +80,13 @@ def evaluate(data: str | Path, out: str | Path, *, model: str | Path | None = No
                          f"{', '.join(WINDOW_CHOICES)}. Got {windows!r} instead.")
     ds = read_dataset(data)
     data_id = dataset_id(data)
-    w = build_windows(ds)
+    events_file = Path(data) / "events.parquet"  # written by 'v2v scenarios events'
+    events = pq.read_table(events_file) if events_file.is_file() else None
+    w = build_windows(ds, events=events)
     models = list(BASELINES)
     info = {"data": str(data), "data_id": data_id, "model": None, "windows": windows,
-            "split": "all", "seed": seed, "n_boot": n_boot}
+            "split": "all", "seed": seed, "n_boot": n_boot,
+            "events": str(events_file) if events is not None else "sim.events.find_lane_changes"}
     if model is not None:
         from predictor.persistence import load_model  # owned by the training side
 

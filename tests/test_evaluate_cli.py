@@ -14,6 +14,7 @@ from predictor import ConstantVelocity
 from predictor.split import split_by_scenario
 from sim.cli import main
 from sim.dataset import read_dataset
+from sim.events import find_lane_changes
 from sim.windows import build_windows, dataset_id
 
 BASELINE_NAMES = {"kinematic", "cv", "ca", "ctrv", "ctra"}
@@ -64,6 +65,19 @@ def test_lane_change_windows(capsys, data, tmp_path):
     info = json.loads((tmp_path / "evaluation.json").read_text())
     assert info["n_windows"] == info["n_lane_change"] > 0
     assert "(lane_change, split all)" in lines[0]
+    # with the events of 'v2v scenarios events' (here: only the cut-ins), those are used
+    events = find_lane_changes(read_dataset(data))
+    cut = events.filter(events.column("cut_in"))
+    assert 0 < cut.num_rows < events.num_rows
+    pq.write_table(cut, data / "events.parquet")
+    try:
+        assert main(["evaluate", "--data", str(data), "--out", str(tmp_path / "c"),
+                     "--windows", "lane_change", "--n-boot", "5"]) == 0
+    finally:
+        (data / "events.parquet").unlink()
+    fewer = json.loads((tmp_path / "c" / "evaluation.json").read_text())
+    assert 0 < fewer["n_windows"] < info["n_windows"]
+    assert fewer["events"].endswith("events.parquet")
 
 
 def test_bad_data_is_one_error_line(capsys, tmp_path):

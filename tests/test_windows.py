@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from predictor import HISTORY, HORIZON, INDEX, SIGNALS
 from predictor.errors import InputError
@@ -37,6 +39,18 @@ def test_vehicle_straight_ahead_of_host_is_on_plus_x():
     assert fut[..., 1] == pytest.approx(0.0, abs=1e-9)
     assert fut[:, 0, 0] == pytest.approx(25.0 + 20.0 * 0.1)
     assert fut[:, -1, 0] == pytest.approx(25.0 + 20.0 * HORIZON * 0.1)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(0.0, 359.99), st.floats(5.0, 90.0), st.floats(0.0, 40.0),
+       st.floats(-5.0, 5.0))
+def test_property_host_frame_is_rotated_to_the_host(heading, ahead, speed, left):
+    w = make_windows(straight(speed=speed, heading_deg=heading,
+                              offsets=((0.0, 0.0), (ahead, left))), stride_steps=7)
+    fut = w.future_host()
+    assert fut[..., 0] == pytest.approx(ahead + speed * 0.1 * np.arange(1, HORIZON + 1)
+                                        + np.zeros((len(w), 1)), abs=1e-6)
+    assert fut[..., 1] == pytest.approx(np.full(fut.shape[:2], left), abs=1e-6)
 
 
 def test_window_alignment_and_completeness():
