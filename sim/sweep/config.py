@@ -1,0 +1,200 @@
+"""The sweep's configuration: what ``v2v sweep`` runs, read from TOML and validated.
+
+Every key has a default (the project's main job, :data:`DEFAULT`); a TOML file overrides
+some of them. Unknown keys and bad values fail with one line naming the key, the value and
+what is allowed. The configuration's id (:attr:`SweepConfig.config_id`) is the hash of its
+canonical JSON: a results folder belongs to exactly one configuration.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+__all__ = ["SweepConfig", "SweepConfigError", "DEFAULT", "QUICK", "load_config",
+           "DROP_MODELS", "PREDICTORS", "ESTIMATORS"]
+
+#: Drop-model families and the parameters they take in a sweep.
+DROP_MODELS = ("bernoulli", "gilbert-elliott")
+#: Predictors a sweep can run: the paper's framework, the stronger sequence model, and the
+#: kinematic baselines of predictor.kinematic.
+PREDICTORS = ("paper", "gru", "kinematic", "cv", "ca", "ctrv", "ctra")
+ESTIMATORS = ("zoh", "linear", "kalman")
+
+
+class SweepConfigError(ValueError):
+    """A sweep configuration key or value is invalid (one line, naming the key)."""
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """One sweep: the grid, the data and the models. Units in the names."""
+
+    data: str = "synthetic"
+    """``"synthetic"`` (the seeded generator's default set) or a dataset folder."""
+    n_scenarios: int = 1400
+    """Synthetic scenarios (half cut-ins; ``sim.synthetic.default_config``)."""
+    data_seed: int = 1
+    """Seed of the synthetic set."""
+    split_seed: int = 0
+    """Seed of the 70/15/15 scenario split (``predictor.split``)."""
+    test_kinds: tuple[str, ...] = ("cut_in",)
+    """Scenario kinds evaluated (from the test split); empty: every kind."""
+    targets: str = "maneuver"
+    """Whose trajectory is predicted: ``maneuver`` (the cutting-in vehicle), ``remote``."""
+    stride_steps: int = 5
+    """Steps between prediction times of a target [x 0.1 s]."""
+    drop_rates: tuple[float, ...] = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+    """Mean loss rates of the channel."""
+    drop_models: tuple[str, ...] = ("bernoulli", "gilbert-elliott:burst=3",
+                                    "gilbert-elliott:burst=8")
+    """``bernoulli`` or ``gilbert-elliott:burst=B`` (mean burst length B >= 1 frames)."""
+    estimators: tuple[str, ...] = ESTIMATORS
+    """Estimator specs (``predictor.estimators``; parameters as ``kalman:q_accel_mps3=3``)."""
+    predictors: tuple[str, ...] = ("paper", "gru", "kinematic", "ctra")
+    """From :data:`PREDICTORS`."""
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    """Channel seeds: every cell runs once per seed (the same seeds for every cell)."""
+    max_epochs: int = 300
+    """Training epochs at most (early stopping usually ends sooner)."""
+    cache: str = "~/.cache/v2vsim"
+    """Where generated data and trained models are kept, by content hash."""
+
+    def __post_init__(self) -> None:
+        _check(self)
+
+    @property
+    def config_id(self) -> str:
+        """SHA-256 (16 hex digits) of the canonical JSON of everything that decides the
+        results (not the cache folder)."""
+        doc = {k: v for k, v in self.to_dict().items() if k != "cache"}
+        text = json.dumps(doc, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    def drop_model_params(self) -> list[tuple[str, float | None]]:
+        """(family, burst) of each drop model (burst None for Bernoulli)."""
+        return [_parse_model(spec) for spec in self.drop_models]
+
+
+def _parse_model(spec: str) -> tuple[str, float | None]:
+    name, _, params = spec.partition(":")
+    if name == "bernoulli" and not params:
+        return "bernoulli", None
+    if name == "gilbert-elliott":
+        key, _, value = params.partition("=")
+        if key == "burst":
+            try:
+                burst = float(value)
+            except ValueError:
+                burst = math.nan
+            if math.isfinite(burst) and burst >= 1:
+                return "gilbert-elliott", burst
+    raise SweepConfigError(f"drop_models: {spec!r} is not 'bernoulli' or "
+                           f"'gilbert-elliott:burst=B' with B >= 1")
+
+
+def _check(c: SweepConfig) -> None:
+    def fail(key, value, allowed):
+        raise SweepConfigError(f"{key} = {value!r}: {allowed}")
+
+    def integer(key, low):
+        value = getattr(c, key)
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            fail(key, value, f"must be an integer >= {low}")
+
+    for key, low in (("n_scenarios", 10), ("data_seed", 0), ("split_seed", 0),
+                     ("stride_steps", 1), ("max_epochs", 1)):
+        integer(key, low)
+    if not isinstance(c.data, str) or not c.data:
+        fail("data", c.data, "must be 'synthetic' or a dataset folder")
+    if c.targets not in ("maneuver", "remote"):
+        fail("targets", c.targets, "must be 'maneuver' or 'remote'")
+    from sim.dataset import SCENARIO_KINDS
+    for kind in c.test_kinds:
+        if kind not in SCENARIO_KINDS:
+            fail("test_kinds", kind, f"each must be one of {', '.join(SCENARIO_KINDS)}")
+    if not c.drop_rates:
+        fail("drop_rates", [], "must list at least one rate")
+    for rate in c.drop_rates:
+        if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0 <= rate < 1:
+            fail("drop_rates", rate, "each must be a number in [0, 1)")
+    if len(set(c.drop_rates)) != len(c.drop_rates):
+        fail("drop_rates", list(c.drop_rates), "must not repeat a rate")
+    if not c.drop_models:
+        fail("drop_models", [], "must list at least one model")
+    for spec in c.drop_models:
+        if not isinstance(spec, str):
+            fail("drop_models", spec, "each must be a string")
+        _parse_model(spec)
+    if not c.estimators:
+        fail("estimators", [], f"must list at least one of {', '.join(ESTIMATORS)}")
+    from predictor.errors import ConfigError
+    from predictor.estimators import parse_estimator
+    for spec in c.estimators:
+        try:
+            parse_estimator(spec)
+        except ConfigError as exc:
+            fail("estimators", spec, str(exc))
+    if not c.predictors:
+        fail("predictors", [], f"must list at least one of {', '.join(PREDICTORS)}")
+    for name in c.predictors:
+        if name not in PREDICTORS:
+            fail("predictors", name, f"each must be one of {', '.join(PREDICTORS)}")
+    for key in ("estimators", "predictors", "drop_models", "seeds"):
+        values = getattr(c, key)
+        if len(set(values)) != len(values):
+            fail(key, list(values), "must not repeat an entry")
+    if not c.seeds:
+        fail("seeds", [], "must list at least one seed")
+    for seed in c.seeds:
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            fail("seeds", seed, "each must be an integer >= 0")
+
+
+DEFAULT = SweepConfig()
+"""The project's main job (issue 7): 9 drop rates x 3 drop models x 3 estimators x 4
+predictors x 5 seeds on the default synthetic set."""
+
+QUICK = SweepConfig(n_scenarios=160, drop_rates=(0.0, 0.4, 0.8),
+                    drop_models=("bernoulli", "gilbert-elliott:burst=3"),
+                    predictors=("paper", "kinematic", "ctra"), seeds=(0, 1), max_epochs=40)
+"""``--quick``: the same grid, small: for tests and demos, about a minute."""
+
+_TUPLES = {f.name for f in fields(SweepConfig) if str(f.type).startswith("tuple")}
+
+
+def load_config(path: str | Path | None = None, *, quick: bool = False,
+                **overrides) -> SweepConfig:
+    """The configuration of a TOML file (flat ``key = value`` lines, keys as
+    :class:`SweepConfig`'s), on top of :data:`DEFAULT` (or :data:`QUICK`)."""
+    base = QUICK if quick else DEFAULT
+    values: dict[str, Any] = {}
+    if path is not None:
+        try:
+            values = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise SweepConfigError(f"{path}: cannot read: {exc.strerror}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise SweepConfigError(f"{path}: not TOML: {exc}") from None
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    known = {f.name for f in fields(SweepConfig)}
+    for key, value in values.items():
+        if key not in known:
+            raise SweepConfigError(f"unknown key {key!r}; allowed: {', '.join(sorted(known))}")
+        if isinstance(value, dict):
+            raise SweepConfigError(f"{key}: tables are not allowed; use flat 'key = value'")
+        if key in _TUPLES:
+            if not isinstance(value, list):
+                raise SweepConfigError(f"{key} = {value!r}: must be a list")
+            values[key] = tuple(value)
+        elif isinstance(value, list):
+            raise SweepConfigError(f"{key} = {value!r}: must be a single value, not a list")
+    return replace(base, **values)
