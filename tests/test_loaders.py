@@ -70,6 +70,11 @@ def test_ngsim_heading_follows_the_motion_and_yaw_rate_its_derivative(ngsim):
     motion = np.degrees(np.arctan2(np.diff(x), np.diff(y)))[moving]
     error = (motion - heading[:-1][moving] + 180) % 360 - 180
     assert np.median(np.abs(error)) < 1.0
+    # the heading is the motion's direction *at* the sample, not towards the next one:
+    # as close to the step before as to the step after (no look-ahead for a predictor)
+    ahead = np.median(np.abs(error))
+    behind = np.median(np.abs((motion - heading[1:][moving] + 180) % 360 - 180))
+    assert 0.5 < ahead / behind < 2.0
     # yaw rate integrates to the heading change of each track (clockwise positive)
     starts = np.flatnonzero(np.r_[True, ~same])
     ends = np.r_[starts[1:], len(t)]

@@ -4,9 +4,11 @@ Two formats:
 
 * :func:`load_ngsim`: the flat CommonRoad 2020a table (``shared/data/ngsim/tracks.csv.gz``),
   one scenario per CommonRoad scenario, ``scenario_id`` the CommonRoad name. ``x``/``y`` [m]
-  are taken as east/north around the site's origin; ``orientation_rad`` (math angle from +x,
-  counter-clockwise) becomes the J2735 heading ``(90 - deg) mod 360``; ``lanelet_id`` becomes a
-  lane index (0 = rightmost) rebuilt from the traffic (:mod:`sim.loaders._lanes`).
+  are taken as east/north around the site's origin; the heading is the direction of the
+  smoothed motion (the table's ``orientation_rad`` points at the next sample, 0.05 s ahead,
+  which would hand a predictor the future; it is kept only for a track that never moves);
+  ``lanelet_id`` becomes a lane index (0 = rightmost) rebuilt from the traffic
+  (:mod:`sim.loaders._lanes`).
 * :func:`load_ngsim_original`: the original NGSIM CSV (Vehicle_ID, Frame_ID, Global_Time [ms],
   Local_X/Local_Y [ft], v_Vel [ft/s], v_Acc [ft/s^2], Lane_ID, ...), one scenario per file or
   per window of ``window_s``. Local_Y runs along the road (its bearing per site), Local_X to the
@@ -122,7 +124,13 @@ def load_ngsim(path: str | Path, *, locations: list[str] | None = None) -> Datas
     _check_commonroad(path, c, scenario)
     start, end = track_bounds(scenario, c["obstacle_id"])
     start, end = split_at_gaps(c["t_s"], start, end, 1.5 * DT_S)
-    heading = (90.0 - np.degrees(c["orientation_rad"])) % 360.0
+    # The table's orientation is the direction to the *next* sample (0.05 s ahead): a
+    # predictor given it would see the future. The heading is the direction of the
+    # smoothed motion instead (centred), as for the original format; the orientation
+    # stays where the vehicle stands.
+    given = (90.0 - np.degrees(c["orientation_rad"])) % 360.0
+    heading = heading_from_track(c["x"], c["y"], c["t_s"], start, end)
+    heading = np.where(np.isfinite(heading), heading, given)
     yaw, accel_lat = turning(heading, c["speed_mps"], c["t_s"], start, end)
     lane = np.empty(table.num_rows, dtype=np.int16)
     lat = np.empty(table.num_rows)
