@@ -34,9 +34,10 @@ def _user_errors() -> tuple[type[Exception], ...]:
     from channel import ChannelError
     from predictor import PredictorError
     from sim.broadcast import BroadcastError
+    from sim.sweep import SweepConfigError, SweepError
 
     return (CLIError, j2735.J2735Error, DatasetError, SyntheticConfigError, ChannelError,
-            PredictorError, BroadcastError)
+            PredictorError, BroadcastError, SweepConfigError, SweepError)
 
 
 # --------------------------------------------------------------------------------------
@@ -457,6 +458,22 @@ def _add_evaluate(commands, common) -> None:
 
 
 # --------------------------------------------------------------------------------------
+# v2v sweep
+# --------------------------------------------------------------------------------------
+
+def cmd_sweep(args) -> int:
+    from sim.sweep import load_config, run_sweep
+
+    config = load_config(args.config, quick=args.quick)
+    out = args.out or ("sweep-quick" if args.quick else "sweep")
+    summary = run_sweep(config, out, workers=args.workers, dask_scheduler=args.dask_scheduler,
+                        quiet=args.quiet)
+    print(f"wrote {summary['results']} ({summary['units']} units, {summary['ran']} run now, "
+          f"{summary['total_s']:.0f} s) and {summary.get('report', '')}")
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------------------
 # Parser
 # --------------------------------------------------------------------------------------
 
@@ -601,6 +618,24 @@ def build_parser() -> argparse.ArgumentParser:
     recon.set_defaults(func=cmd_reconstruct)
 
     _add_evaluate(commands, common)
+
+    sweep = commands.add_parser(
+        "sweep", parents=[common], help="the packet-drop sweep through the whole stack "
+                                        "(the main job)",
+        description="Run the packet-drop sweep: scenarios -> BSM bytes -> SimPy channel at each "
+                    "drop rate and model -> decode -> each estimator -> each predictor -> "
+                    "P90/RMSE per step. With no arguments, the default sweep. Resumable: run "
+                    "the same command again to finish an interrupted sweep.")
+    sweep.add_argument("--config", metavar="FILE.toml", help="settings to change (see "
+                                                             "examples/sweep.toml)")
+    sweep.add_argument("--out", metavar="DIR", help="results folder (sweep, or sweep-quick)")
+    sweep.add_argument("--workers", type=int, help="local worker processes (all cores)")
+    sweep.add_argument("--dask-scheduler", metavar="ADDRESS",
+                       help="run the cells on this Dask cluster instead")
+    sweep.add_argument("--quick", action="store_true",
+                       help="a small version of the same grid (about a minute)")
+    sweep.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    sweep.set_defaults(func=cmd_sweep)
 
     demo = commands.add_parser("demo", parents=[common],
                                help="show a BSM encoded and decoded (the codec in one look)")

@@ -60,8 +60,8 @@ class SweepConfig:
     """From :data:`PREDICTORS`."""
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     """Channel seeds: every cell runs once per seed (the same seeds for every cell)."""
-    max_epochs: int = 300
-    """Training epochs at most (early stopping usually ends sooner)."""
+    max_epochs: int | None = None
+    """A cap on each learned model's training epochs (None: the model's own setting)."""
     cache: str = "~/.cache/v2vsim"
     """Where generated data and trained models are kept, by content hash."""
 
@@ -111,8 +111,10 @@ def _check(c: SweepConfig) -> None:
             fail(key, value, f"must be an integer >= {low}")
 
     for key, low in (("n_scenarios", 10), ("data_seed", 0), ("split_seed", 0),
-                     ("stride_steps", 1), ("max_epochs", 1)):
+                     ("stride_steps", 1)):
         integer(key, low)
+    if c.max_epochs is not None:
+        integer("max_epochs", 1)
     if not isinstance(c.data, str) or not c.data:
         fail("data", c.data, "must be 'synthetic' or a dataset folder")
     if c.targets not in ("maneuver", "remote"):
@@ -165,7 +167,7 @@ predictors x 5 seeds on the default synthetic set."""
 
 QUICK = SweepConfig(n_scenarios=160, drop_rates=(0.0, 0.4, 0.8),
                     drop_models=("bernoulli", "gilbert-elliott:burst=3"),
-                    predictors=("paper", "kinematic", "ctra"), seeds=(0, 1), max_epochs=40)
+                    predictors=("paper", "kinematic", "ctra"), seeds=(0, 1), max_epochs=20)
 """``--quick``: the same grid, small: for tests and demos, about a minute."""
 
 _TUPLES = {f.name for f in fields(SweepConfig) if str(f.type).startswith("tuple")}

@@ -1,0 +1,251 @@
+"""What every cell of a sweep shares, made once: the scenario set, its split, the trained
+predictors (each cached by content hash), and, per worker process, the test scenarios'
+frames (encoded and decoded once) and truth series.
+
+:func:`prepare` runs in the parent: it generates (or reads) the data and trains what is
+not cached yet, and returns a small, JSON-able :class:`Prepared` that names the folders.
+:func:`context` turns that into the worker's :class:`Context` (memoised per process), the
+same on a local process pool and on Dask workers: both read the same folders.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from .config import SweepConfig
+
+__all__ = ["Prepared", "Context", "prepare", "context", "LEARNED", "BASELINE_CLASSES"]
+
+#: Predictors that are trained (the others are the closed-form baselines).
+LEARNED = ("paper", "gru")
+#: Version of what a cached model depends on beyond its inputs: bump when training changes.
+MODEL_CACHE_VERSION = 1
+
+
+def _baselines() -> dict[str, Callable[[], Any]]:
+    from predictor import kinematic
+    return {"kinematic": kinematic.Kinematic, "cv": kinematic.ConstantVelocity,
+            "ca": kinematic.ConstantAcceleration, "ctrv": kinematic.CTRV,
+            "ctra": kinematic.CTRA}
+
+
+BASELINE_CLASSES = ("kinematic", "cv", "ca", "ctrv", "ctra")
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """The shared inputs of a sweep, by reference (folders), for any worker."""
+
+    config: dict
+    dataset: str
+    data_id: str
+    test_ids: tuple[str, ...]
+    models: dict = field(default_factory=dict)
+    """Learned predictor name -> its model folder."""
+    model_ids: dict = field(default_factory=dict)
+    """Learned predictor name -> its cache key."""
+    train_seconds: dict = field(default_factory=dict)
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> Prepared:
+        doc = json.loads(text)
+        doc["test_ids"] = tuple(doc["test_ids"])
+        return cls(**doc)
+
+    @property
+    def sweep_config(self) -> SweepConfig:
+        from .config import load_config
+        return load_config(None, **{k: v for k, v in self.config.items()})
+
+
+def _cache(config: SweepConfig) -> Path:
+    return Path(os.path.expanduser(config.cache))
+
+
+def _synthetic_folder(config: SweepConfig, log) -> Path:
+    from sim.dataset import write_dataset
+    from sim.synthetic import GENERATOR_VERSION, default_config, generate_dataset
+
+    key = hashlib.sha256(json.dumps(
+        {"generator": GENERATOR_VERSION, "n": config.n_scenarios, "seed": config.data_seed},
+        sort_keys=True).encode()).hexdigest()[:16]
+    folder = _cache(config) / "datasets" / f"synthetic-{key}"
+    if (folder / "meta.json").is_file():
+        return folder
+    started = time.perf_counter()
+    ds = generate_dataset(default_config(config.n_scenarios), config.data_seed)
+    tmp = folder.with_name(folder.name + f".tmp{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    write_dataset(ds, tmp)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        os.replace(tmp, folder)
+    except OSError:  # another run made it meanwhile
+        shutil.rmtree(tmp, ignore_errors=True)
+    log(f"generated {config.n_scenarios} synthetic scenarios (seed {config.data_seed}) in "
+        f"{time.perf_counter() - started:.0f} s: {folder}")
+    return folder
+
+
+def _code_hash() -> str:
+    """Hash of the predictor package's source: a change of the models retrains them."""
+    import predictor
+    h = hashlib.sha256()
+    root = Path(predictor.__file__).parent
+    for path in sorted(root.glob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def prepare(config: SweepConfig, *, log: Callable[[str], None] = print) -> Prepared:
+    """Generate or read the data, split it, train (or load cached) learned predictors."""
+    from predictor.split import split_by_scenario
+    from sim.dataset import read_dataset
+    from sim.windows import dataset_id
+
+    folder = _synthetic_folder(config, log) if config.data == "synthetic" else Path(config.data)
+    ds = read_dataset(folder)
+    data_id = dataset_id(folder)
+    ids = np.array(ds.scenarios.column("scenario_id").to_pylist(), dtype=object)
+    kinds = np.array(ds.scenarios.column("kind").to_pylist(), dtype=object)
+    masks = split_by_scenario(ids, seed=config.split_seed)
+    test = masks["test"] & (np.isin(kinds, list(config.test_kinds)) if config.test_kinds
+                            else True)
+    test_ids = tuple(ids[test].tolist())
+    if not test_ids:
+        from .config import SweepConfigError
+        raise SweepConfigError(f"test_kinds = {list(config.test_kinds)}: the test split of "
+                               f"{folder} has no such scenario")
+    models, model_ids, seconds = {}, {}, {}
+    learned = [name for name in config.predictors if name in LEARNED]
+    if learned:
+        windows = None
+        for name in learned:
+            key = hashlib.sha256(json.dumps({
+                "name": name, "data_id": data_id, "split_seed": config.split_seed,
+                "max_epochs": config.max_epochs, "code": _code_hash(),
+                "version": MODEL_CACHE_VERSION}, sort_keys=True).encode()).hexdigest()[:16]
+            path = _cache(config) / "models" / f"{name}-{key}"
+            model_ids[name] = key
+            models[name] = str(path)
+            if path.is_dir():
+                try:
+                    from predictor.persistence import load_model
+                    load_model(path)
+                    continue
+                except Exception:  # a broken cache entry is retrained, never trusted
+                    shutil.rmtree(path, ignore_errors=True)
+            if windows is None:
+                windows, split = _training_windows(ds, config)
+            started = time.perf_counter()
+            _train(name, windows, split, config, path, data_id)
+            seconds[name] = round(time.perf_counter() - started, 1)
+            log(f"trained {name} in {seconds[name]:.0f} s: {path}")
+    return Prepared(config.to_dict(), str(folder), data_id, test_ids, models, model_ids,
+                    seconds)
+
+
+def _training_windows(ds, config: SweepConfig):
+    from predictor.split import split_by_scenario
+    from sim.windows import build_windows
+
+    windows = build_windows(ds)
+    return windows, split_by_scenario(windows.scenario_id, seed=config.split_seed)
+
+
+def _train(name: str, windows, split, config: SweepConfig, path: Path, data_id: str) -> None:
+    import dataclasses
+
+    import torch
+
+    from predictor.persistence import save_model
+    from sim.train import make_model
+
+    model = make_model(name, seed=0)
+    own = model._train_config()
+    if config.max_epochs is not None and config.max_epochs < own.max_epochs:
+        model.train = dataclasses.replace(own, max_epochs=config.max_epochs)
+    threads = torch.get_num_threads()
+    try:
+        model.fit(windows.subset(split["train"]), windows.subset(split["val"]))
+    finally:
+        torch.set_num_threads(threads)
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    save_model(model, tmp, data_id=data_id, split_seed=config.split_seed)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(path, ignore_errors=True)
+    os.replace(tmp, path)
+
+
+@dataclass(eq=False)
+class Context:
+    """A worker's view of a sweep: test frames and truth, predictors, timings."""
+
+    prepared: Prepared
+    config: SweepConfig
+    frames: list
+    series: list
+    offsets: list
+    predictors: dict
+    needs_context: bool
+    encode_s: float
+
+
+_CONTEXTS: dict[str, Context] = {}
+
+
+def context(prepared: Prepared) -> Context:
+    """The worker context of ``prepared`` (built once per process)."""
+    key = hashlib.sha256(prepared.to_json().encode()).hexdigest()
+    if key not in _CONTEXTS:
+        _CONTEXTS.clear()
+        _CONTEXTS[key] = _build(prepared)
+    return _CONTEXTS[key]
+
+
+def _build(prepared: Prepared) -> Context:
+    from sim.broadcast import scenario_frames
+    from sim.dataset import Dataset, read_dataset
+    from sim.windows import scenario_series
+
+    config = prepared.sweep_config
+    ds = read_dataset(prepared.dataset)
+    wanted = pa.array(list(prepared.test_ids))
+    test = Dataset(ds.trajectories.filter(pc.is_in(ds.trajectories.column("scenario_id"),
+                                                   wanted)),
+                   ds.scenarios.filter(pc.is_in(ds.scenarios.column("scenario_id"), wanted)),
+                   ds.meta)
+    started = time.perf_counter()
+    frames = scenario_frames(test)
+    encode_s = time.perf_counter() - started
+    series = scenario_series(test)
+    by_id = {s.scenario_id: s for s in series}
+    series = [by_id[sf.scenario_id] for sf in frames]
+    offsets = [int(round(s.t_s[0] / 0.1)) for s in series]
+    predictors = {}
+    baselines = _baselines()
+    for name in config.predictors:
+        if name in LEARNED:
+            from predictor.persistence import load_model
+            predictors[name] = load_model(prepared.models[name])
+        else:
+            predictors[name] = baselines[name]()
+    needs_context = any(getattr(p, "use_context", False) for p in predictors.values())
+    return Context(prepared, config, frames, series, offsets, predictors, needs_context,
+                   encode_s)

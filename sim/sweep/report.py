@@ -1,0 +1,212 @@
+"""The sweep's figures and ``report.html`` (self-contained: images inline, readable offline).
+
+* ``p90_1s_vs_drop.png``: the P90 of the 1 s error against the drop rate, one panel per drop
+  model and axis, one line per estimator x predictor (the mean over seeds, the band their
+  range);
+* ``per_step_0.png`` and ``per_step_40.png``: P90 per prediction step at 0% and 40% loss;
+* ``reconstruction.png``: one test cut-in's steering, speed and heading as sent against each
+  estimator's reconstruction at 40% loss (the paper's Figures 8 to 10).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
+
+__all__ = ["write_report", "headline", "load_results"]
+
+
+def load_results(out: str | Path) -> dict[str, np.ndarray]:
+    table = pq.read_table(Path(out) / "results.parquet")
+    return {name: table.column(name).to_numpy(zero_copy_only=False)
+            for name in table.column_names}
+
+
+def _model_label(family: str, burst) -> str:
+    return family if burst is None or (isinstance(burst, float) and np.isnan(burst)) else \
+        f"{family} (burst {burst:g})"
+
+
+def _models(r) -> list[tuple[str, float | None]]:
+    seen = []
+    for family, burst in zip(r["drop_model"], r["burst"]):
+        key = (family, None if burst is None or np.isnan(burst) else float(burst))
+        if key not in seen:
+            seen.append(key)
+    return seen
+
+
+def _select(r, **conditions) -> np.ndarray:
+    mask = np.ones(len(r["step"]), bool)
+    for name, value in conditions.items():
+        if name == "burst":
+            col = r["burst"].astype(float)
+            mask &= np.isnan(col) if value is None else np.isclose(col, value)
+        elif isinstance(value, float):
+            mask &= np.isclose(r[name].astype(float), value)
+        else:
+            mask &= r[name] == value
+    return mask
+
+
+def headline(r, *, step: int = 10) -> list[dict]:
+    """P90 at ``step`` (1 s) per drop model, rate, estimator, predictor and axis: mean, min
+    and max over seeds."""
+    rows = []
+    combos = sorted({(e, p) for e, p in zip(r["estimator"], r["predictor"])})
+    for family, burst in _models(r):
+        for rate in sorted(set(r["drop_rate"].tolist())):
+            for estimator, predictor in combos:
+                for axis in ("longitudinal", "lateral"):
+                    m = _select(r, drop_model=family, burst=burst, drop_rate=float(rate),
+                                estimator=estimator, predictor=predictor, axis=axis,
+                                step=step)
+                    values = r["p90_abs_m"][m]
+                    if values.size:
+                        rows.append({"drop_model": family, "burst": burst, "drop_rate": rate,
+                                     "estimator": estimator, "predictor": predictor,
+                                     "axis": axis, "p90_mean_m": float(values.mean()),
+                                     "p90_min_m": float(values.min()),
+                                     "p90_max_m": float(values.max()), "seeds": int(values.size)})
+    return rows
+
+
+def _plot_vs_drop(r, path: Path) -> Path:
+    models = _models(r)
+    combos = sorted({(e, p) for e, p in zip(r["estimator"], r["predictor"])})
+    fig, axes = plt.subplots(2, len(models), figsize=(5 * len(models), 8), squeeze=False,
+                             sharey="row")
+    rates = sorted(set(r["drop_rate"].tolist()))
+    for j, (family, burst) in enumerate(models):
+        for i, axis in enumerate(("longitudinal", "lateral")):
+            ax = axes[i, j]
+            for estimator, predictor in combos:
+                mean, lo, hi = [], [], []
+                for rate in rates:
+                    m = _select(r, drop_model=family, burst=burst, drop_rate=float(rate),
+                                estimator=estimator, predictor=predictor, axis=axis, step=10)
+                    v = r["p90_abs_m"][m]
+                    mean.append(v.mean() if v.size else np.nan)
+                    lo.append(v.min() if v.size else np.nan)
+                    hi.append(v.max() if v.size else np.nan)
+                line, = ax.plot(rates, mean, marker="o", ms=3, label=f"{estimator} / {predictor}")
+                ax.fill_between(rates, lo, hi, color=line.get_color(), alpha=0.15)
+            ax.set_title(f"{_model_label(family, burst)}: {axis}")
+            ax.set_xlabel("drop rate")
+            ax.set_ylabel("P90 |error| at 1 s [m]")
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _plot_per_step(r, rate: float, path: Path) -> Path | None:
+    models = _models(r)
+    combos = sorted({(e, p) for e, p in zip(r["estimator"], r["predictor"])})
+    if not _select(r, drop_rate=rate).any():
+        return None
+    fig, axes = plt.subplots(2, len(models), figsize=(5 * len(models), 8), squeeze=False,
+                             sharey="row")
+    for j, (family, burst) in enumerate(models):
+        for i, axis in enumerate(("longitudinal", "lateral")):
+            ax = axes[i, j]
+            for estimator, predictor in combos:
+                steps, means = [], []
+                for step in range(1, 11):
+                    m = _select(r, drop_model=family, burst=burst, drop_rate=rate,
+                                estimator=estimator, predictor=predictor, axis=axis, step=step)
+                    if m.any():
+                        steps.append(step * 0.1)
+                        means.append(r["p90_abs_m"][m].mean())
+                ax.plot(steps, means, marker="o", ms=3, label=f"{estimator} / {predictor}")
+            ax.set_title(f"{_model_label(family, burst)}, {rate:.0%} loss: {axis}")
+            ax.set_xlabel("prediction horizon [s]")
+            ax.set_ylabel("P90 |error| [m]")
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _reconstruction(prepared, config, path: Path) -> Path | None:
+    from sim import reconstruct
+    from sim.sweep.prepare import context
+
+    ctx = context(prepared)
+    frames = ctx.frames[:1]
+    if not frames:
+        return None
+    spec = "bernoulli:p=0.4"
+    result = reconstruct.run(frames, spec, config.seeds[0], config.estimators)
+    return reconstruct.plot_example(result, path)
+
+
+def _img(path: Path | None) -> str:
+    if path is None:
+        return ""
+    data = base64.b64encode(Path(path).read_bytes()).decode()
+    return f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(path.name)}">' \
+           f"<figcaption>{html.escape(path.name)}</figcaption></figure>"
+
+
+def write_report(out: str | Path, config, prepared) -> Path:
+    """Figures and ``report.html`` in ``out`` from its ``results.parquet``."""
+    out = Path(out)
+    r = load_results(out)
+    figures = [_plot_vs_drop(r, out / "p90_1s_vs_drop.png"),
+               _plot_per_step(r, 0.0, out / "per_step_0.png"),
+               _plot_per_step(r, 0.4, out / "per_step_40.png"),
+               _reconstruction(prepared, config, out / "reconstruction.png")]
+    rows = headline(r)
+    rates = [x for x in (0.0, 0.4, 0.8) if any(np.isclose(row["drop_rate"], x) for row in rows)]
+    table = ["<table><tr><th>drop model</th><th>estimator</th><th>predictor</th><th>axis</th>"
+             + "".join(f"<th>P90 at 1 s, {x:.0%} loss [m]</th>" for x in rates) + "</tr>"]
+    keys = sorted({(row["drop_model"], row["burst"] or 0.0, row["estimator"], row["predictor"],
+                    row["axis"]) for row in rows})
+    index = {(row["drop_model"], row["burst"] or 0.0, row["estimator"], row["predictor"],
+              row["axis"], round(row["drop_rate"], 6)): row for row in rows}
+    for key in keys:
+        cells = []
+        for x in rates:
+            row = index.get(key + (round(x, 6),))
+            cells.append("<td>-</td>" if row is None else
+                         f"<td>{row['p90_mean_m']:.3f} ({row['p90_min_m']:.3f}-"
+                         f"{row['p90_max_m']:.3f})</td>")
+        label = _model_label(key[0], key[1] or None)
+        table.append(f"<tr><td>{html.escape(label)}</td><td>{html.escape(key[2])}</td>"
+                     f"<td>{html.escape(key[3])}</td><td>{key[4]}</td>{''.join(cells)}</tr>")
+    table.append("</table>")
+    meta = json.loads((out / "meta.json").read_text())
+    page = f"""<!doctype html>
+<html><head><meta charset="utf-8"><title>v2vsim sweep {meta['config_id']}</title>
+<style>body{{font-family:sans-serif;max-width:1200px;margin:2em auto}}
+table{{border-collapse:collapse;font-size:90%}}td,th{{border:1px solid #ccc;padding:3px 6px}}
+img{{max-width:100%}}</style></head><body>
+<h1>Packet-drop sweep</h1>
+<p>{meta['test_scenarios']} held-out test scenarios ({html.escape(', '.join(config.test_kinds))}),
+data {html.escape(meta['data_id'][:16])}, seeds {html.escape(str(meta['seeds']))},
+commit {html.escape(str(meta['git_commit']))}. Every cell: scenario truth, real UPER BSM bytes,
+the SimPy channel with the drop model, the host's decode, the estimator, the predictor, the
+error against the truth in the host frame. Values: the mean over seeds (their range).</p>
+<h2>P90 of the 1 s error</h2>
+{''.join(table)}
+{''.join(_img(p) for p in figures)}
+<h2>Configuration</h2><pre>{html.escape(json.dumps(meta['config'], indent=2))}</pre>
+</body></html>
+"""
+    path = out / "report.html"
+    path.write_text(page, encoding="utf-8")
+    return path
