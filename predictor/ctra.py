@@ -18,12 +18,18 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["STATE", "predict_mean", "predict_with_jacobian", "moving_time"]
+__all__ = ["STATE", "JAC_COLS", "JAC_ROWS", "jacobian_matrix", "moving_time", "predict_mean",
+           "predict_with_jacobian"]
 
 STATE = ("x_m", "y_m", "theta_rad", "v_mps", "omega_radps", "a_mps2")
 """Names of the state components, in order."""
 
 _SMALL = 1e-2  # |omega T| below which the Taylor series is used
+_DIAG = np.arange(6)
+# Off-diagonal Jacobian entries (row, col): d x / d(theta, v, omega, a), the same for y,
+# d theta / d omega, d v / d a.
+JAC_ROWS = np.array([0, 0, 0, 0, 1, 1, 1, 1, 2, 3])
+JAC_COLS = np.array([2, 3, 4, 5, 2, 3, 4, 5, 4, 5])
 
 
 def moving_time(v: np.ndarray, a: np.ndarray, dt: np.ndarray) -> np.ndarray:
@@ -44,18 +50,26 @@ def _integrals(theta, omega, t, order):
     s1, c1 = np.sin(th1), np.cos(th1)
     big_s = [(c0 - c1) / w]
     big_c = [(s1 - s0) / w]
+    tk = t
     for k in range(1, order + 1):
-        tk = t ** k
-        sk = (-tk * c1 + k * big_c[k - 1]) / w
-        ck = (tk * s1 - k * big_s[k - 1]) / w
-        big_s.append(sk)
-        big_c.append(ck)
+        big_s.append((k * big_c[k - 1] - tk * c1) / w)
+        big_c.append((tk * s1 - k * big_s[k - 1]) / w)
+        tk = tk * t
+    if not small.any():
+        return big_s, big_c
+    # Taylor series in u: Sk = sum_n coef_n * t^(k+n+1) / (k+n+1), n = 0..3.
+    powers = [t]
+    for m in range(2, order + 5):
+        powers.append(powers[-1] * t)
+    p = [None] + [powers[m - 1] / m for m in range(1, order + 5)]   # p[m] = t^m / m
+    w2 = omega * omega * 0.5
+    w3 = w2 * omega * (1.0 / 3.0)
+    sa, sb, sc, sd = s0, omega * c0, w2 * s0, w3 * c0
+    ca, cb, cc, cd = c0, omega * s0, w2 * c0, w3 * s0
     out_s, out_c = [], []
-    w2, w3 = omega * omega / 2.0, omega ** 3 / 6.0
     for k in range(order + 1):
-        p1, p2, p3, p4 = (t ** (k + n) / (k + n) for n in (1, 2, 3, 4))
-        ts = s0 * p1 + omega * c0 * p2 - w2 * s0 * p3 - w3 * c0 * p4
-        tc = c0 * p1 - omega * s0 * p2 - w2 * c0 * p3 + w3 * s0 * p4
+        ts = sa * p[k + 1] + sb * p[k + 2] - sc * p[k + 3] - sd * p[k + 4]
+        tc = ca * p[k + 1] - cb * p[k + 2] - cc * p[k + 3] + cd * p[k + 4]
         out_s.append(np.where(small, ts, big_s[k]))
         out_c.append(np.where(small, tc, big_c[k]))
     return out_s, out_c
@@ -79,30 +93,32 @@ def predict_mean(state: np.ndarray, dt: np.ndarray) -> np.ndarray:
 
 
 def predict_with_jacobian(state: np.ndarray, dt: np.ndarray):
-    """The CTRA prediction of (n, 6) states over (n,) steps [s] and its Jacobian.
+    """The CTRA prediction of n states over (n,) steps [s] and its Jacobian, in
+    components-first layout (what the batched filter uses: every operation then runs on
+    contiguous (n,) rows).
+
+    Args:
+        state: (6, n) states (:data:`STATE` down the first axis).
+        dt: (n,) non-negative steps [s].
 
     Returns:
-        (mean (n, 6), F (n, 6, 6)) with ``F = d mean / d state`` (the stop time taken as
-        fixed), and the moving time (n,) [s].
+        (mean (6, n), entries (10, n)): the Jacobian ``F = d mean / d state`` (the stop
+        time taken as fixed) is the identity plus ``entries`` at (:data:`JAC_ROWS`,
+        :data:`JAC_COLS`); :func:`jacobian_matrix` assembles it.
     """
-    x, y, th, v, om, a = state.T
+    x, y, th, v, om, a = state
     t = moving_time(v, a, dt)
     (s0, s1, s2), (c0, c1, c2) = _integrals(th, om, t, 2)
     dx = v * s0 + a * s1
     dy = v * c0 + a * c1
-    mean = np.stack([x + dx, y + dy, th + om * t, v + a * t, om, a], axis=-1)
-    n = state.shape[0]
-    f = np.zeros((n, 6, 6))
-    idx = np.arange(6)
-    f[:, idx, idx] = 1.0
-    f[:, 0, 2] = dy
-    f[:, 0, 3] = s0
-    f[:, 0, 4] = v * c1 + a * c2
-    f[:, 0, 5] = s1
-    f[:, 1, 2] = -dx
-    f[:, 1, 3] = c0
-    f[:, 1, 4] = -(v * s1 + a * s2)
-    f[:, 1, 5] = c1
-    f[:, 2, 4] = t
-    f[:, 3, 5] = t
-    return mean, f, t
+    mean = np.stack([x + dx, y + dy, th + om * t, v + a * t, om, a])
+    entries = np.stack([dy, s0, v * c1 + a * c2, s1, -dx, c0, -(v * s1 + a * s2), c1, t, t])
+    return mean, entries
+
+
+def jacobian_matrix(entries: np.ndarray) -> np.ndarray:
+    """(n, 6, 6) Jacobians from the (10, n) entries of :func:`predict_with_jacobian`."""
+    f = np.zeros((entries.shape[1], 6, 6))
+    f[:, _DIAG, _DIAG] = 1.0
+    f[:, JAC_ROWS, JAC_COLS] = entries.T
+    return f

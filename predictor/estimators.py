@@ -52,8 +52,8 @@ class ZeroOrderHold(Estimator):
     name = "zoh"
 
     def estimate(self, frames: Frames) -> np.ndarray:
-        newest = frames.newest_available()
-        return _gather(frames.values, newest)
+        values, _, _ = frames.hold(frames.last)
+        return values
 
 
 class Linear(Estimator):
@@ -70,48 +70,38 @@ class Linear(Estimator):
     name = "linear"
 
     def estimate(self, frames: Frames) -> np.ndarray:
-        newest = frames.newest_available()
-        before = np.take_along_axis(frames.last_available(), np.maximum(newest - 1, 0), axis=1) \
-            if frames.values.shape[1] else newest
-        before = np.where(newest >= 1, before, -1)
         t = frames.grid_s[:, :, None]
-        out = _line(frames, before, newest, t)
+        newest, g_new, fixed = frames.hold(frames.last)
+        prior, g_prior, _ = frames.hold(frames.last - 1)
+        if fixed is not None:
+            # Values that came from an older frame k: their previous value is before k.
+            s, j, i, k = fixed
+            k1 = np.where(k >= 1, frames.last_available[s, np.maximum(k - 1, 0), i], -1)
+            ok = k1 >= 0
+            kk = np.where(ok, k1, 0)
+            prior[s, j, i] = np.where(ok, frames.values[s, kk, i], np.nan)
+            g_prior = np.array(np.broadcast_to(g_prior, prior.shape))
+            g_prior[s, j, i] = np.where(ok, frames.gen_s[s, kk], np.nan)
+        out = _line(newest, g_new, prior, g_prior, t)
         if frames.mode == "offline":
-            # The first available value after the step's newest frame (row last + 1).
-            index = np.broadcast_to((frames.last + 1)[:, :, None], newest.shape)
-            after = np.take_along_axis(frames.next_available(), index, axis=1)
-            inner = _line(frames, newest, after, t)
-            out = np.where((newest >= 0) & (after >= 0), inner, out)
+            later, g_later, _ = frames.hold(frames.last + 1, after=True)
+            inner = _line(newest, g_new, later, g_later, t)
+            out = np.where(np.isfinite(later), inner, out)
         return out
 
 
-def _line(frames: Frames, first: np.ndarray, second: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Values at ``t`` (n_senders, n_steps, 1) on the line through the frames ``first`` and
-    ``second`` (index arrays (n_senders, n_steps, n_signals), -1 none) per signal: NaN
-    when ``second`` is -1 and ``first`` too; the value of the one known when one is -1."""
-    v1 = _gather(frames.values, first)
-    v2 = _gather(frames.values, second)
-    gen = np.broadcast_to(frames.gen_s[:, :, None], frames.values.shape)
-    g1 = _gather(gen, first)
-    g2 = _gather(gen, second)
-    diff = v2 - v1
+def _line(anchor, g_anchor, other, g_other, t):
+    """Per signal, the value at ``t`` [s] (n_senders, n_steps, 1) on the line through
+    (g_anchor, anchor) and (g_other, other), computed from the anchor (so it is exact at
+    the anchor's time); the anchor's value where ``other`` is NaN. Arrays broadcast to
+    (n_senders, n_steps, n_signals); heading wraps."""
+    diff = other - anchor
     diff[..., _HEADING] = _wrap180(diff[..., _HEADING])
     with np.errstate(invalid="ignore", divide="ignore"):
-        slope = diff / (g2 - g1)
-    out = v2 + slope * (t - g2)
-    out = np.where(first >= 0, out, v2)
-    out = np.where(second >= 0, out, v1)
+        out = anchor + diff / (g_other - g_anchor) * (t - g_anchor)
+    out = np.where(np.isnan(other), anchor, out)
     out[..., _HEADING] = np.mod(out[..., _HEADING], 360.0)
     return out
-
-
-def _gather(per_frame: np.ndarray, index: np.ndarray) -> np.ndarray:
-    """``per_frame[s, index[s, j, i], i]`` for (n_senders, n_used, n_signals) and an index
-    array (n_senders, n_steps, n_signals); NaN where the index is -1."""
-    if per_frame.shape[1] == 0:
-        return np.full(index.shape, np.nan)
-    got = np.take_along_axis(per_frame, np.maximum(index, 0), axis=1)
-    return np.where(index >= 0, got, np.nan)
 
 
 def _wrap180(deg: np.ndarray) -> np.ndarray:
@@ -195,11 +185,10 @@ def reconstruct(received: Received, grid_s, estimator: str | Estimator = "zoh", 
         raise InputError("grid_s must be finite, got NaN or inf")
     if grid.shape[1] > 1 and (np.diff(grid, axis=1) < 0).any():
         raise InputError("grid_s must be non-decreasing along each sender's steps")
-    grid = np.ascontiguousarray(grid)
     cutoff = None
     if mode == "online":
         if cutoff_s is None:
-            cutoff = grid
+            cutoff = grid                 # a broadcast view when the grid is shared
         else:
             try:
                 cutoff = np.broadcast_to(np.asarray(cutoff_s, dtype=np.float64), grid.shape)
@@ -217,7 +206,7 @@ def reconstruct(received: Received, grid_s, estimator: str | Estimator = "zoh", 
         raise ConfigError("cutoff_s applies to mode='online' only (offline uses every frame)")
     frames = prepare(received, grid, cutoff, mode)
     values = est.estimate(frames)
-    return Reconstruction(grid, values, frames.age_s())
+    return Reconstruction(np.array(grid), values, frames.age_s())
 
 
 def _resolve(estimator) -> Estimator:

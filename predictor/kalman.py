@@ -43,7 +43,7 @@ import math
 
 import numpy as np
 
-from .ctra import predict_mean, predict_with_jacobian
+from .ctra import jacobian_matrix, predict_mean, predict_with_jacobian
 from .estimator import Estimator
 from .reception import Frames, TIME_EPS_S
 from .signals import INDEX, SIGNALS
@@ -62,14 +62,22 @@ LSB = {"x_m": 0.0111, "y_m": 0.0111, "speed_mps": 0.02, "heading_deg": 0.0125,
 _CORE = ("x_m", "y_m", "heading_deg", "speed_mps", "yaw_rate_dps", "accel_lon_mps2")
 _CORE_IDX = [INDEX[n] for n in _CORE]
 _CORE_SCALE = np.array([1.0, 1.0, math.pi / 180, 1.0, math.pi / 180, 1.0])
+_INV_SCALE = 1.0 / _CORE_SCALE
 #: Prior standard deviations of unmeasured state components at initialisation.
 _PRIOR_SD = np.array([10.0, 10.0, math.pi, 15.0, math.radians(20.0), 3.0])
 _AUX = ("steering_wheel_deg", "accel_lat_mps2")
 _AUX_IDX = [INDEX[n] for n in _AUX]
+_HEADING = INDEX["heading_deg"]
 
-# Entries of the process-noise matrix, state order (x, y, theta, v, omega, a).
-_Q_ROWS = np.array([0, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 3, 3, 5, 2, 2, 4])
-_Q_COLS = np.array([0, 1, 1, 3, 3, 5, 5, 2, 2, 4, 4, 3, 5, 5, 2, 4, 4])
+# Upper-triangle entries of the process-noise matrix, state order (x, y, theta, v,
+# omega, a), as :func:`_process_noise` returns them; _Q_ROWS / _Q_COLS / _Q_PICK add the
+# mirrored lower-triangle entries.
+_Q_UPPER_ROWS = np.array([0, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 3, 3, 5, 2, 2, 4])
+_Q_UPPER_COLS = np.array([0, 1, 1, 3, 3, 5, 5, 2, 2, 4, 4, 3, 5, 5, 2, 4, 4])
+_OFF = np.nonzero(_Q_UPPER_ROWS != _Q_UPPER_COLS)[0]
+_Q_ROWS = np.concatenate([_Q_UPPER_ROWS, _Q_UPPER_COLS[_OFF]])
+_Q_COLS = np.concatenate([_Q_UPPER_COLS, _Q_UPPER_ROWS[_OFF]])
+_Q_PICK = np.concatenate([np.arange(_Q_UPPER_ROWS.size), _OFF])
 
 
 class Kalman(Estimator):
@@ -103,109 +111,140 @@ class Kalman(Estimator):
 
     def estimate(self, frames: Frames) -> np.ndarray:
         n_senders, n_steps = frames.shape
-        if frames.gen_s.shape[1] == 0:
+        n_used = frames.gen_s.shape[1]
+        if n_used == 0:
             return np.full((n_senders, n_steps, len(SIGNALS)), np.nan)
-        core, aux = self._filter(frames, smooth=frames.mode == "offline")
-        age = frames.grid_s - frames.at_steps(frames.gen_s)
-        with np.errstate(invalid="ignore"):
-            state = predict_mean(frames.at_steps(core), np.where(frames.last >= 0, age, 0.0))
-        out = np.empty((n_senders, n_steps, len(SIGNALS)))
-        out[:, :, _CORE_IDX] = state / _CORE_SCALE
-        out[:, :, INDEX["heading_deg"]] = np.mod(out[:, :, INDEX["heading_deg"]], 360.0)
-        out[:, :, _AUX_IDX] = frames.at_steps(aux)
-        heard = frames.newest_available() >= 0
-        measured = frames.at_steps(frames.values)
-        fresh = (frames.last >= 0) & (np.abs(age) <= TIME_EPS_S)
-        out = np.where(fresh[:, :, None] & np.isfinite(measured), measured, out)
-        return np.where(heard, out, np.nan)
+        per_frame = self._filter(frames, smooth=frames.mode == "offline")   # (K, S, 8)
+        flat = per_frame.reshape(n_used * n_senders, len(SIGNALS))
+        rows = np.clip(frames.last, 0, n_used - 1) * n_senders + np.arange(n_senders)[:, None]
+        out = flat[rows]                                   # state at the newest frame
+        age = frames.age_s()
+        gap = (frames.last >= 0) & (age > TIME_EPS_S)
+        if gap.any():
+            block = out[gap]
+            state = block[:, _CORE_IDX] * _CORE_SCALE
+            with np.errstate(invalid="ignore"):
+                moved = predict_mean(state, age[gap]) / _CORE_SCALE
+            moved[:, 2] = np.mod(moved[:, 2], 360.0)
+            block[:, _CORE_IDX] = moved
+            out[gap] = block
+        # Received values stand as received at age 0; NaN until a signal is first heard.
+        held, _, fixed = frames.hold(frames.last)
+        own = np.isfinite(held)
+        if fixed is not None:
+            own[fixed[0], fixed[1], fixed[2]] = False
+        own &= (np.abs(age) <= TIME_EPS_S)[:, :, None]
+        np.copyto(out, held, where=own)
+        np.copyto(out, held, where=np.isnan(held))
+        return out
 
     def _filter(self, frames: Frames, smooth: bool):
-        """Posterior (or smoothed) states at every used frame: core (n_senders, n_used, 6)
-        in state units and aux (n_senders, n_used, 2) in signal units; NaN before the
-        filter (or the aux signal) starts."""
+        """Posterior (or, with ``smooth``, smoothed) signals at every used frame, frame-major
+        (n_used, n_senders, len(SIGNALS)) in signal units (heading in [0, 360)); NaN
+        before the filter (or the aux signal) starts.
+
+        Components-first layout inside: state (6, S), covariance (6, 6, S), so each
+        operation runs on contiguous rows of n_senders values.
+        """
         n_senders, n_used = frames.gen_s.shape
-        gen = np.ascontiguousarray(frames.gen_s.T)                        # (K, S)
+        gen = np.ascontiguousarray(frames.gen_s.T)                           # (K, S)
         z_all = np.ascontiguousarray(
-            (frames.values[:, :, _CORE_IDX] * _CORE_SCALE).transpose(1, 0, 2))  # (K, S, 6)
-        za_all = np.ascontiguousarray(frames.values[:, :, _AUX_IDX].transpose(1, 0, 2))
+            frames.values[:, :, _CORE_IDX].transpose(1, 2, 0)) * _CORE_SCALE[:, None]
+        za_all = np.ascontiguousarray(frames.values[:, :, _AUX_IDX].transpose(1, 2, 0))
         sigma = frames.pos_sigma_m.T
         sigma = np.where(np.isfinite(sigma), sigma, self.pos_sigma_m)
         lsb_var = np.array([LSB[n] ** 2 / 12.0 for n in _CORE]) * _CORE_SCALE ** 2
-        pos_var = sigma ** 2 + lsb_var[0]                                  # (K, S)
-        aux_var = np.array([LSB[n] ** 2 / 12.0 for n in _AUX])
+        pos_var = sigma ** 2 + lsb_var[0]                                     # (K, S)
+        aux_var = np.array([LSB[n] ** 2 / 12.0 for n in _AUX])[:, None]
         qa = self.q_accel_mps3 ** 2
         qw = math.radians(self.q_yaw_dps2) ** 2
-        q_aux = np.array([self.q_steer_dps, self.q_lat_mps3]) ** 2
-        prior_var = _PRIOR_SD ** 2
+        q_aux = (np.array([self.q_steer_dps, self.q_lat_mps3]) ** 2)[:, None]
+        prior_var = (_PRIOR_SD ** 2)[:, None]
 
-        x = np.zeros((n_senders, 6))
-        p = np.zeros((n_senders, 6, 6))
+        x = np.zeros((6, n_senders))
+        p = np.zeros((6, 6, n_senders))
         started = np.zeros(n_senders, bool)
         g_last = np.zeros(n_senders)
-        xa = np.zeros((n_senders, 2))
-        pa = np.zeros((n_senders, 2))
-        started_a = np.zeros((n_senders, 2), bool)
-        post = np.full((n_used, n_senders, 6), np.nan)
-        post_a = np.full((n_used, n_senders, 2), np.nan)
+        xa = np.zeros((2, n_senders))
+        pa = np.zeros((2, n_senders))
+        started_a = np.zeros((2, n_senders), bool)
+        per_frame = np.empty((n_used, n_senders, len(SIGNALS)))
         if smooth:
-            keep_p = np.zeros((n_used, n_senders, 6, 6))
-            keep_prior = np.zeros((n_used, n_senders, 6))
-            keep_pp = np.zeros((n_used, n_senders, 6, 6))
-            keep_f = np.zeros((n_used, n_senders, 6, 6))
-            keep_pa = np.zeros((n_used, n_senders, 2))
-            keep_ppa = np.ones((n_used, n_senders, 2))
+            post = np.full((n_used, 6, n_senders), np.nan)
+            post_a = np.full((n_used, 2, n_senders), np.nan)
+            keep_p = np.zeros((n_used, 6, 6, n_senders))
+            keep_prior = np.zeros((n_used, 6, n_senders))
+            keep_pp = np.zeros((n_used, 6, 6, n_senders))
+            keep_j = np.zeros((n_used, 10, n_senders))
+            keep_pa = np.zeros((n_used, 2, n_senders))
+            keep_ppa = np.ones((n_used, 2, n_senders))
             stepped = np.zeros((n_used, n_senders), bool)
-            stepped_a = np.zeros((n_used, n_senders, 2), bool)
-        r = np.empty((n_senders, 6))
-        r[:] = lsb_var
+            stepped_a = np.zeros((n_used, 2, n_senders), bool)
+        r = np.empty((6, n_senders))
+        r[:] = lsb_var[:, None]
+        tmp = np.empty((6, 6, n_senders))
+        eye = np.eye(6)[:, :, None]
         for k in range(n_used):
             g = gen[k]
             z = z_all[k]
-            have = np.isfinite(z)
             present = np.isfinite(g)
+            have = np.isfinite(z) & present
             step = started & present
             dt = np.where(step, g - g_last, 0.0)
-            # Predict (rows not stepping have dt = 0: F = I, Q = 0).
-            x, f, _ = predict_with_jacobian(x, dt)
-            p = f @ p @ f.transpose(0, 2, 1)
-            p[:, _Q_ROWS, _Q_COLS] += _process_noise(x, dt, qa, qw)
-            p[:, _Q_COLS, _Q_ROWS] = p[:, _Q_ROWS, _Q_COLS]
+            # Predict (rows not stepping have dt = 0: F = I, Q = 0). F = I + sparse entries.
+            x_new, jac = predict_with_jacobian(x, dt)
+            fp = p.copy()
+            fp[0] += jac[0] * p[2] + jac[1] * p[3] + jac[2] * p[4] + jac[3] * p[5]
+            fp[1] += jac[4] * p[2] + jac[5] * p[3] + jac[6] * p[4] + jac[7] * p[5]
+            fp[2] += jac[8] * p[4]
+            fp[3] += jac[9] * p[5]
+            p = fp.copy()
+            p[:, 0] += jac[0] * fp[:, 2] + jac[1] * fp[:, 3] + jac[2] * fp[:, 4] + jac[3] * fp[:, 5]
+            p[:, 1] += jac[4] * fp[:, 2] + jac[5] * fp[:, 3] + jac[6] * fp[:, 4] + jac[7] * fp[:, 5]
+            p[:, 2] += jac[8] * fp[:, 4]
+            p[:, 3] += jac[9] * fp[:, 5]
+            p[_Q_ROWS, _Q_COLS] += _process_noise(x, dt, qa, qw)[_Q_PICK]
+            x = x_new
             if smooth:
                 keep_prior[k] = x
                 keep_pp[k] = p
-                keep_f[k] = f
+                keep_j[k] = jac
                 stepped[k] = step
             # Update, one measured component at a time.
-            r[:, 0] = r[:, 1] = pos_var[k]
-            use = have & step[:, None]
+            r[0] = r[1] = pos_var[k]
+            use = have & step
             for i in range(6):
-                mi = use[:, i]
+                mi = use[i]
                 if not mi.any():
                     continue
-                col = p[:, :, i]
-                innov = z[:, i] - x[:, i]
+                col = p[:, i]
+                innov = z[i] - x[i]
                 if i == 2:
                     innov = np.mod(innov + math.pi, 2 * math.pi) - math.pi
-                inv = np.where(mi, 1.0 / (col[:, i] + r[:, i]), 0.0)
-                gain = col * inv[:, None]
-                x = x + gain * np.where(mi, innov, 0.0)[:, None]
-                p = p - gain[:, :, None] * p[:, i, None, :]
-            x[:, 2] = np.mod(x[:, 2] + math.pi, 2 * math.pi) - math.pi
+                inv = np.where(mi, 1.0 / (col[i] + r[i]), 0.0)
+                gain = col * inv
+                x += gain * np.where(mi, innov, 0.0)
+                np.multiply(gain[:, None, :], p[i][None, :, :], out=tmp)
+                p -= tmp
+            x[2] = np.mod(x[2] + math.pi, 2 * math.pi) - math.pi
             # Start the filters that get their first position.
-            start = ~started & have[:, 0] & have[:, 1]
+            start = ~started & have[0] & have[1]
             if start.any():
-                r0 = r[start]
-                hv = have[start]
-                x[start] = np.where(hv, z[start], 0.0)
-                p[start] = 0.0
-                p[start] = np.where(hv, r0, prior_var)[:, :, None] * np.eye(6)
+                hv = have[:, start]
+                x[:, start] = np.where(hv, z[:, start], 0.0)
+                p[:, :, start] = eye * np.where(hv, r[:, start], prior_var)[None, :, :]
                 started |= start
             g_last = np.where(step | start, g, g_last)
-            post[k] = np.where(started[:, None], x, np.nan)
+            core_k = np.where(started, x, np.nan)
+            if smooth:
+                post[k] = core_k
+            core_k = core_k * _INV_SCALE[:, None]
+            core_k[2] = np.mod(core_k[2], 360.0)
+            per_frame[k][:, _CORE_IDX] = core_k.T
             # Aux random walks: predict from the previous used frame, update if measured.
             za = za_all[k]
-            have_a = np.isfinite(za)
-            step_a = started_a & present[:, None]
+            have_a = np.isfinite(za) & present
+            step_a = started_a & present
             pa = pa + q_aux * np.where(step_a, _aux_dt(gen, k), 0.0)
             if smooth:
                 keep_ppa[k] = np.where(step_a, pa, 1.0)
@@ -218,28 +257,33 @@ class Kalman(Estimator):
             xa = np.where(new_a, za, xa)
             pa = np.where(new_a, aux_var, pa)
             started_a |= new_a
-            post_a[k] = np.where(started_a, xa, np.nan)
+            aux_k = np.where(started_a, xa, np.nan)
+            per_frame[k][:, _AUX_IDX] = aux_k.T
             if smooth:
+                post_a[k] = aux_k
                 keep_p[k] = p
                 keep_pa[k] = pa
         if smooth:
-            post, post_a = _rts(post, keep_p, keep_prior, keep_pp, keep_f, stepped,
+            post, post_a = _rts(post, keep_p, keep_prior, keep_pp, keep_j, stepped,
                                 post_a, keep_pa, keep_ppa, stepped_a)
-        return post.transpose(1, 0, 2), post_a.transpose(1, 0, 2)
+            per_frame[:, :, _CORE_IDX] = post.transpose(0, 2, 1) * _INV_SCALE
+            per_frame[:, :, _HEADING] = np.mod(per_frame[:, :, _HEADING], 360.0)
+            per_frame[:, :, _AUX_IDX] = post_a.transpose(0, 2, 1)
+        return per_frame
 
 
 def _aux_dt(gen: np.ndarray, k: int) -> np.ndarray:
-    """(S, 1) time [s] from each sender's previous used frame to frame k (0 at k = 0)."""
+    """(S,) time [s] from each sender's previous used frame to frame k (0 at k = 0)."""
     if k == 0:
-        return np.zeros((gen.shape[1], 1))
-    return np.nan_to_num(gen[k] - gen[k - 1])[:, None]
+        return np.zeros(gen.shape[1])
+    return np.nan_to_num(gen[k] - gen[k - 1])
 
 
 def _process_noise(x: np.ndarray, dt: np.ndarray, qa: float, qw: float) -> np.ndarray:
-    """(S, 17) process-noise entries (rows :data:`_Q_ROWS`, cols :data:`_Q_COLS`) over (S,)
-    steps [s] for states (S, 6): the jerk chain along the heading and the yaw-acceleration
-    chain across it (scaled by speed)."""
-    th, v = x[:, 2], np.abs(x[:, 3])
+    """(17, S) process-noise entries (rows :data:`_Q_UPPER_ROWS`, cols
+    :data:`_Q_UPPER_COLS`) over (S,) steps [s] for states (6, S): the jerk chain along the
+    heading and the yaw-acceleration chain across it (scaled by speed)."""
+    th, v = x[2], np.abs(x[3])
     ue, un = np.sin(th), np.cos(th)     # along-track unit vector (east, north)
     ne, nn = un, -ue                     # d(velocity direction) / d(theta)
     t1 = dt
@@ -255,29 +299,31 @@ def _process_noise(x: np.ndarray, dt: np.ndarray, qa: float, qw: float) -> np.nd
         ue * apv, un * apv, ue * apa, un * apa,
         ne * clt, nn * clt, ne * clw, nn * clw,
         qa * t3 / 3, qa * t2 / 2, qa * t1,
-        qw * t3 / 3, qw * t2 / 2, qw * t1], axis=1)
+        qw * t3 / 3, qw * t2 / 2, qw * t1])
 
 
-def _rts(post, keep_p, keep_prior, keep_pp, keep_f, stepped, post_a, keep_pa, keep_ppa,
+def _rts(post, keep_p, keep_prior, keep_pp, keep_j, stepped, post_a, keep_pa, keep_ppa,
          stepped_a):
-    """Rauch-Tung-Striebel means (the covariances are not needed for them), (K, S, ...)."""
+    """Rauch-Tung-Striebel means (the covariances are not needed for them); arrays
+    frame-major, components-first: (K, 6, S), (K, 6, 6, S), (K, 10, S), (K, 2, S)."""
     smooth = post.copy()
     smooth_a = post_a.copy()
     eye = np.eye(6)
     for k in range(post.shape[0] - 2, -1, -1):
         nxt = stepped[k + 1]
         if nxt.any():
-            pp = np.where(nxt[:, None, None], keep_pp[k + 1], eye)
+            pp = np.where(nxt[:, None, None], keep_pp[k + 1].transpose(2, 0, 1), eye)
+            f = jacobian_matrix(keep_j[k + 1])
             # C = P_k F^T Pp^-1  <=>  C^T = Pp^-1 F P_k (Pp, P_k symmetric).
-            ct = np.linalg.solve(pp, keep_f[k + 1] @ keep_p[k])
-            d = smooth[k + 1] - keep_prior[k + 1]
+            ct = np.linalg.solve(pp, f @ keep_p[k].transpose(2, 0, 1))
+            d = (smooth[k + 1] - keep_prior[k + 1]).T
             d[:, 2] = np.mod(d[:, 2] + math.pi, 2 * math.pi) - math.pi
             d = np.where(nxt[:, None], d, 0.0)
             gain = np.einsum("sji,sj->si", ct, d)
-            smooth[k] = np.where(nxt[:, None], post[k] + gain, post[k])
+            smooth[k] = np.where(nxt, post[k] + gain.T, post[k])
         nxt_a = stepped_a[k + 1]
         c_a = np.where(nxt_a, keep_pa[k] / keep_ppa[k + 1], 0.0)
         smooth_a[k] = np.where(nxt_a, post_a[k] + c_a * (smooth_a[k + 1] - post_a[k]),
                                post_a[k])
-    smooth[:, :, 2] = np.mod(smooth[:, :, 2] + math.pi, 2 * math.pi) - math.pi
+    smooth[:, 2] = np.mod(smooth[:, 2] + math.pi, 2 * math.pi) - math.pi
     return smooth, smooth_a

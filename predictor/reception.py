@@ -25,6 +25,7 @@ time. Offline mode ignores rx times and the cutoff: every frame is accepted, in 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -156,7 +157,8 @@ class Frames:
         Gen times of the accepted frames [s], strictly increasing per sender; NaN after
         ``count``.
     values : (n_senders, n_used, len(SIGNALS)) float64
-        Their values (heading wrapped to [0, 360)); NaN = unavailable or padding.
+        Their values (heading wrapped to [0, 360)); NaN = unavailable; rows at or after
+        ``count`` are padding, whatever they hold (read them through :meth:`take`).
     pos_sigma_m : (n_senders, n_used) float64
         Their 1-sigma position accuracy [m]; NaN = unknown.
     count : (n_senders,) int64
@@ -180,39 +182,79 @@ class Frames:
         """(n_senders, n_steps)."""
         return self.grid_s.shape
 
+    def take(self, per_frame: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Rows of a per-frame array (n_senders, n_used, ...) at frame indices ``rows``
+        (n_senders, n_steps): (n_senders, n_steps, ...); NaN (or -1 for ints) where
+        ``rows`` is outside 0..n_used-1. One flat gather of whole rows."""
+        n_senders, n_used = per_frame.shape[:2]
+        tail = per_frame.shape[2:]
+        inside = (rows >= 0) & (rows < self.count[:, None])
+        if n_used == 0:
+            fill = -1 if per_frame.dtype.kind in "iu" else np.nan
+            return np.full(rows.shape + tail, fill, dtype=per_frame.dtype)
+        flat = per_frame.reshape((n_senders * n_used,) + tail)
+        index = np.arange(n_senders)[:, None] * n_used + np.clip(rows, 0, n_used - 1)
+        out = flat[index]
+        if not inside.all():
+            out[~inside] = -1 if per_frame.dtype.kind in "iu" else np.nan
+        return out
+
+    def hold(self, rows: np.ndarray, after: bool = False):
+        """Per signal, the newest available value at or before frame ``rows`` (or, with
+        ``after``, the first at or after it).
+
+        Args:
+            rows: (n_senders, n_steps) frame indices (outside 0..n_used-1: none).
+
+        Returns:
+            (values (n_senders, n_steps, n_signals), gen times [s] (n_senders, n_steps, 1)
+            or (n_senders, n_steps, n_signals), index) where ``index`` is None when every
+            value came from frame ``rows`` itself, else (s, j, i, k) arrays of the values
+            that came from another frame k (-1 none). Row gathers plus a sparse fix-up of
+            the values a frame lacks, so the usual all-present case costs one gather.
+        """
+        values = self.take(self.values, rows)
+        gen = self.take(self.gen_s, rows)[:, :, None]
+        inside = (rows >= 0) & (rows < self.count[:, None])
+        miss = np.isnan(values) & inside[:, :, None]
+        if not miss.any():
+            return values, gen, None
+        s, j, i = np.nonzero(miss)
+        table = self.next_available if after else self.last_available
+        k = table[s, rows[s, j], i]
+        ok = k >= 0
+        kk = np.where(ok, k, 0)
+        values[s, j, i] = np.where(ok, self.values[s, kk, i], np.nan)
+        gen = np.array(np.broadcast_to(gen, values.shape))
+        gen[s, j, i] = np.where(ok, self.gen_s[s, kk], np.nan)
+        return values, gen, (s, j, i, k)
+
+    @cached_property
     def last_available(self) -> np.ndarray:
         """(n_senders, n_used, len(SIGNALS)) int64: per signal, the index of the last frame
-        at or before each frame in which the signal is available; -1 none."""
+        at or before each frame in which the signal is available; -1 none (cached)."""
         n_used = self.gen_s.shape[1]
-        at = np.where(np.isfinite(self.values), np.arange(n_used)[None, :, None], -1)
+        have = np.isfinite(self.values) & np.isfinite(self.gen_s)[:, :, None]
+        at = np.where(have, np.arange(n_used)[None, :, None], -1)
         return np.maximum.accumulate(at, axis=1) if n_used else at
 
+    @cached_property
     def next_available(self) -> np.ndarray:
         """(n_senders, n_used + 1, len(SIGNALS)) int64: per signal, the index of the first
         frame at or after each frame (the extra last row: after all) in which the signal is
         available; -1 none."""
         s, n_used, n_sig = self.values.shape
         big = n_used + 1
-        at = np.where(np.isfinite(self.values), np.arange(n_used)[None, :, None], big)
+        have = np.isfinite(self.values) & np.isfinite(self.gen_s)[:, :, None]
+        at = np.where(have, np.arange(n_used)[None, :, None], big)
         at = np.concatenate([at, np.full((s, 1, n_sig), big)], axis=1)
         nxt = np.minimum.accumulate(at[:, ::-1], axis=1)[:, ::-1]
         return np.where(nxt == big, -1, nxt)
 
     def at_steps(self, per_frame: np.ndarray) -> np.ndarray:
-        """Gather a per-frame array (n_senders, n_used, ...) at each grid step's newest
-        frame: (n_senders, n_steps, ...), garbage where ``last`` is -1 (mask with it)."""
-        index = np.maximum(self.last, 0)
-        extra = per_frame.ndim - 2
-        index = index.reshape(index.shape + (1,) * extra)
-        if per_frame.shape[1] == 0:
-            return np.full(self.last.shape + per_frame.shape[2:], np.nan)
-        return np.take_along_axis(per_frame, index, axis=1)
-
-    def newest_available(self) -> np.ndarray:
-        """(n_senders, n_steps, len(SIGNALS)) int64: per signal, the index of its last
-        available value among the frames usable at each grid step; -1 none."""
-        newest = self.at_steps(self.last_available())
-        return np.where(self.last[:, :, None] >= 0, newest, -1).astype(np.int64)
+        """A per-frame array (n_senders, n_used, ...) at each grid step's newest frame:
+        (n_senders, n_steps, ...); NaN where nothing is usable yet."""
+        return self.take(per_frame, self.last)
 
     def age_s(self) -> np.ndarray:
         """(n_senders, n_steps): grid time minus the newest frame's gen time [s]; inf none."""
@@ -228,23 +270,31 @@ def prepare(received: Received, grid_s: np.ndarray, cutoff_s: np.ndarray | None,
     gen = received.gen_time_s
     rx = received.rx_time_s
     padding = np.isnan(gen) | np.isnan(rx)
-    shifted = grid_s + TIME_EPS_S
-    step_gen = _row_searchsorted(shifted, np.where(padding, np.inf, gen))
+    step_gen = _row_searchsorted(grid_s, np.where(padding, np.inf, gen), TIME_EPS_S)
     if mode == "online":
-        cut = np.minimum.accumulate(cutoff_s[:, ::-1], axis=1)[:, ::-1]
+        if cutoff_s.strides[0] == 0:      # one row shared by every sender
+            cut = np.broadcast_to(np.minimum.accumulate(cutoff_s[0, ::-1])[::-1],
+                                  cutoff_s.shape)
+        else:
+            cut = np.minimum.accumulate(cutoff_s[:, ::-1], axis=1)[:, ::-1]
         step_rx = _row_searchsorted(cut, np.where(padding, np.inf, rx))
         step = np.maximum(step_gen, step_rx)
         usable = ~padding & (step < n_steps)
         key_gen = np.where(usable, gen, np.inf)
         step = np.where(usable, step, n_steps)
-        order = np.lexsort((key_gen, step), axis=-1)
+        keys = (key_gen, step)
     else:
         usable = ~padding
         key_gen = np.where(usable, gen, np.inf)
         step = np.where(usable, step_gen, n_steps + 1)
-        order = np.lexsort((np.where(usable, rx, np.inf), key_gen), axis=-1)
-    sorted_gen = np.take_along_axis(key_gen, order, axis=1)
-    sorted_use = np.take_along_axis(usable, order, axis=1)
+        keys = (np.where(usable, rx, np.inf), key_gen)
+    if _in_order(keys[1], keys[0]):
+        order = None                     # the usual case: arrivals already in order
+        sorted_gen, sorted_use = key_gen, usable
+    else:
+        order = np.lexsort(keys, axis=-1)
+        sorted_gen = np.take_along_axis(key_gen, order, axis=1)
+        sorted_use = np.take_along_axis(usable, order, axis=1)
     if gen.shape[1]:
         before = np.concatenate([np.full((n_senders, 1), -np.inf),
                                  np.maximum.accumulate(sorted_gen, axis=1)[:, :-1]], axis=1)
@@ -253,18 +303,33 @@ def prepare(received: Received, grid_s: np.ndarray, cutoff_s: np.ndarray | None,
     accepted = sorted_use & (sorted_gen > before)
     count = accepted.sum(axis=1)
     n_used = int(count.max()) if n_senders else 0
-    pick = np.take_along_axis(order, np.argsort(~accepted, axis=1, kind="stable"), axis=1)
-    pick = pick[:, :n_used]
     valid = np.arange(n_used)[None, :] < count[:, None]
-    gen_used = np.where(valid, np.take_along_axis(gen, pick, axis=1), np.nan)
-    values = np.take_along_axis(received.values, pick[:, :, None], axis=1)
-    values = np.where(valid[:, :, None], values, np.nan)
-    values[:, :, _HEADING] = np.mod(values[:, :, _HEADING], 360.0)
-    if received.pos_sigma_m is None:
-        sigma = np.full(gen_used.shape, np.nan)
+    if order is None and (accepted[:, :n_used] == valid).all():
+        # Every used frame sits where it is: views, no gathers.
+        gen_used = np.where(valid, gen[:, :n_used], np.nan)
+        values = received.values[:, :n_used]
+        heading = values[:, :, _HEADING]
+        if ((heading < 0) | (heading >= 360)).any():
+            values = values.copy()
+            values[:, :, _HEADING] = np.mod(heading, 360.0)
+        sigma = (np.full(gen_used.shape, np.nan) if received.pos_sigma_m is None else
+                 np.where(valid, received.pos_sigma_m[:, :n_used], np.nan))
+        step_used = np.where(valid, step[:, :n_used], n_steps)
     else:
-        sigma = np.where(valid, np.take_along_axis(received.pos_sigma_m, pick, axis=1), np.nan)
-    step_used = np.where(valid, np.take_along_axis(step, pick, axis=1), n_steps)
+        if order is None:
+            order = np.broadcast_to(np.arange(gen.shape[1]), gen.shape)
+        pick = np.take_along_axis(order, np.argsort(~accepted, axis=1, kind="stable"),
+                                  axis=1)[:, :n_used]
+        gen_used = np.where(valid, np.take_along_axis(gen, pick, axis=1), np.nan)
+        values = np.take_along_axis(received.values, pick[:, :, None], axis=1)
+        values = np.where(valid[:, :, None], values, np.nan)
+        values[:, :, _HEADING] = np.mod(values[:, :, _HEADING], 360.0)
+        if received.pos_sigma_m is None:
+            sigma = np.full(gen_used.shape, np.nan)
+        else:
+            sigma = np.where(valid, np.take_along_axis(received.pos_sigma_m, pick, axis=1),
+                             np.nan)
+        step_used = np.where(valid, np.take_along_axis(step, pick, axis=1), n_steps)
     step_used = np.minimum(step_used, n_steps)
     # last[s, j] = (number of used frames with step <= j) - 1; steps are non-decreasing.
     flat = (np.arange(n_senders)[:, None] * (n_steps + 1) + step_used).ravel()
@@ -275,12 +340,25 @@ def prepare(received: Received, grid_s: np.ndarray, cutoff_s: np.ndarray | None,
                   last.astype(np.int64), mode)
 
 
-def _row_searchsorted(sorted_rows: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """Per row, the first index i with ``sorted_rows[s, i] >= values[s, f]`` (n_steps if
-    none); one searchsorted call per sender, each vectorized over its frames."""
+def _in_order(primary: np.ndarray, secondary: np.ndarray) -> bool:
+    """Whether every row is already sorted by (primary, secondary)."""
+    if primary.shape[1] < 2:
+        return True
+    p0, p1 = primary[:, :-1], primary[:, 1:]
+    return bool(((p1 > p0) | ((p1 == p0) & ~(secondary[:, 1:] < secondary[:, :-1]))).all())
+
+
+def _row_searchsorted(sorted_rows: np.ndarray, values: np.ndarray,
+                      shift: float = 0.0) -> np.ndarray:
+    """Per row, the first index i with ``sorted_rows[s, i] + shift >= values[s, f]``
+    (n_steps if none): one searchsorted call when the rows are one shared row (a
+    broadcast), else one per sender, each vectorized over its frames."""
+    if sorted_rows.strides[0] == 0 or sorted_rows.shape[0] == 1:
+        return np.searchsorted(sorted_rows[0] + shift, values.ravel(),
+                               side="left").reshape(values.shape)
     out = np.empty(values.shape, dtype=np.int64)
     for s in range(values.shape[0]):
-        out[s] = np.searchsorted(sorted_rows[s], values[s], side="left")
+        out[s] = np.searchsorted(sorted_rows[s] + shift, values[s], side="left")
     return out
 
 
