@@ -7,10 +7,15 @@ lengths) and :class:`predictor.windows.Windows` (what every predictor takes).
 """
 
 from .errors import ConfigError, InputError, ModelFolderError, PredictorError
+from .estimators import (ESTIMATORS, Estimator, Kalman, Linear, Received, Reconstruction,
+                         ZeroOrderHold, parse_estimator, reconstruct)
 from .signals import DT_S, HISTORY, HORIZON, INDEX, SIGNALS
 from .windows import Predictor, Windows, from_host_frame, to_host_frame
 
 __all__ = [
     "ConfigError", "DT_S", "HISTORY", "HORIZON", "INDEX", "InputError", "ModelFolderError",
     "Predictor", "PredictorError", "SIGNALS", "Windows", "from_host_frame", "to_host_frame",
+    # estimators of lost BSMs (issue 5)
+    "ESTIMATORS", "Estimator", "Kalman", "Linear", "Received", "Reconstruction",
+    "ZeroOrderHold", "parse_estimator", "reconstruct",
 ]

@@ -34,11 +34,15 @@ class Estimator(ABC):
     #: Parameter name -> (low, high, low inclusive): floats allowed, for :meth:`validate`.
     ranges: ClassVar[dict[str, tuple[float, float, bool]]] = {}
 
+    def __init__(self) -> None:
+        """No parameters (subclasses with parameters take them as keywords)."""
+
     @classmethod
     def param_names(cls) -> tuple[str, ...]:
         """The parameters of ``__init__``, in signature order."""
         sig = inspect.signature(cls.__init__)
-        return tuple(p for p in sig.parameters if p != "self")
+        return tuple(name for name, p in sig.parameters.items() if name != "self"
+                     and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD))
 
     def get_params(self) -> dict[str, float]:
         """Parameter name -> value."""

@@ -214,7 +214,8 @@ class Frames:
             the values a frame lacks, so the usual all-present case costs one gather.
         """
         values = self.take(self.values, rows)
-        gen = self.take(self.gen_s, rows)[:, :, None]
+        gen = (self.newest_gen_s if rows is self.last else self.take(self.gen_s, rows))
+        gen = gen[:, :, None]
         inside = (rows >= 0) & (rows < self.count[:, None])
         miss = np.isnan(values) & inside[:, :, None]
         if not miss.any():
@@ -256,10 +257,17 @@ class Frames:
         (n_senders, n_steps, ...); NaN where nothing is usable yet."""
         return self.take(per_frame, self.last)
 
+    @cached_property
+    def newest_gen_s(self) -> np.ndarray:
+        """(n_senders, n_steps): gen time [s] of each grid step's newest frame; NaN none
+        (cached)."""
+        return self.take(self.gen_s, self.last)
+
     def age_s(self) -> np.ndarray:
         """(n_senders, n_steps): grid time minus the newest frame's gen time [s]; inf none."""
-        gen = self.at_steps(self.gen_s)
-        return np.where(self.last >= 0, self.grid_s - gen, np.inf)
+        age = self.grid_s - self.newest_gen_s
+        age[self.last < 0] = np.inf
+        return age
 
 
 def prepare(received: Received, grid_s: np.ndarray, cutoff_s: np.ndarray | None,
