@@ -5,7 +5,8 @@ speed [m/s], yaw rate [rad/s] and longitudinal acceleration [m/s^2], driven by w
 (density ``q_accel_mps3``) and white yaw acceleration (density ``q_yaw_dps2``). Its
 process noise is the exact discrete noise of the two integrator chains (jerk -> a -> v ->
 along-track position; yaw acceleration -> omega -> heading -> cross-track position, scaled
-by speed), rotated into ENU by the heading. The steering wheel angle and the lateral
+by speed), rotated into ENU by the heading, plus a small position random walk
+(``q_pos_mps``) for what the chains leave out. The steering wheel angle and the lateral
 acceleration get their own random-walk filters (densities ``q_steer_dps`` and
 ``q_lat_mps3``): a constant turn rate at a steady speed means a constant steering angle
 and lateral acceleration, so holding their filtered values is the CTRA-consistent
@@ -89,6 +90,10 @@ class Kalman(Estimator):
         Density of the white jerk [m/s^3/sqrt(Hz)] (its PSD is the square).
     q_yaw_dps2 : float, default 5.0
         Density of the white yaw acceleration [deg/s^2/sqrt(Hz)].
+    q_pos_mps : float, default 0.5
+        Density of a white velocity error on the position [m/s/sqrt(Hz)]: what the CTRA
+        chains do not model (GNSS drift against the speed and heading sensors, whose
+        quantisation-only noise would otherwise pin the position to dead reckoning).
     q_steer_dps : float, default 10.0
         Density of the steering wheel angle's random walk [deg/s/sqrt(Hz)].
     q_lat_mps3 : float, default 1.0
@@ -99,12 +104,14 @@ class Kalman(Estimator):
 
     name = "kalman"
     ranges = {name: (0.0, _INF, False) for name in
-              ("q_accel_mps3", "q_yaw_dps2", "q_steer_dps", "q_lat_mps3", "pos_sigma_m")}
+              ("q_accel_mps3", "q_yaw_dps2", "q_pos_mps", "q_steer_dps", "q_lat_mps3",
+               "pos_sigma_m")}
 
-    def __init__(self, q_accel_mps3=1.0, q_yaw_dps2=5.0, q_steer_dps=10.0, q_lat_mps3=1.0,
-                 pos_sigma_m=1.5):
+    def __init__(self, q_accel_mps3=1.0, q_yaw_dps2=5.0, q_pos_mps=0.5, q_steer_dps=10.0,
+                 q_lat_mps3=1.0, pos_sigma_m=1.5):
         self.q_accel_mps3 = q_accel_mps3
         self.q_yaw_dps2 = q_yaw_dps2
+        self.q_pos_mps = q_pos_mps
         self.q_steer_dps = q_steer_dps
         self.q_lat_mps3 = q_lat_mps3
         self.pos_sigma_m = pos_sigma_m
@@ -158,6 +165,7 @@ class Kalman(Estimator):
         aux_var = np.array([LSB[n] ** 2 / 12.0 for n in _AUX])[:, None]
         qa = self.q_accel_mps3 ** 2
         qw = math.radians(self.q_yaw_dps2) ** 2
+        qp = self.q_pos_mps ** 2
         q_aux = (np.array([self.q_steer_dps, self.q_lat_mps3]) ** 2)[:, None]
         prior_var = (_PRIOR_SD ** 2)[:, None]
 
@@ -203,7 +211,7 @@ class Kalman(Estimator):
             p[:, 1] += jac[4] * fp[:, 2] + jac[5] * fp[:, 3] + jac[6] * fp[:, 4] + jac[7] * fp[:, 5]
             p[:, 2] += jac[8] * fp[:, 4]
             p[:, 3] += jac[9] * fp[:, 5]
-            p[_Q_ROWS, _Q_COLS] += _process_noise(x, dt, qa, qw)[_Q_PICK]
+            p[_Q_ROWS, _Q_COLS] += _process_noise(x, dt, qa, qw, qp)[_Q_PICK]
             x = x_new
             if smooth:
                 keep_prior[k] = x
@@ -279,10 +287,12 @@ def _aux_dt(gen: np.ndarray, k: int) -> np.ndarray:
     return np.nan_to_num(gen[k] - gen[k - 1])
 
 
-def _process_noise(x: np.ndarray, dt: np.ndarray, qa: float, qw: float) -> np.ndarray:
+def _process_noise(x: np.ndarray, dt: np.ndarray, qa: float, qw: float,
+                   qp: float) -> np.ndarray:
     """(17, S) process-noise entries (rows :data:`_Q_UPPER_ROWS`, cols
     :data:`_Q_UPPER_COLS`) over (S,) steps [s] for states (6, S): the jerk chain along the
-    heading and the yaw-acceleration chain across it (scaled by speed)."""
+    heading, the yaw-acceleration chain across it (scaled by speed) and a position random
+    walk (PSD ``qp``)."""
     th, v = x[2], np.abs(x[3])
     ue, un = np.sin(th), np.cos(th)     # along-track unit vector (east, north)
     ne, nn = un, -ue                     # d(velocity direction) / d(theta)
@@ -294,8 +304,8 @@ def _process_noise(x: np.ndarray, dt: np.ndarray, qa: float, qw: float) -> np.nd
     app, apv, apa = qa * t5 / 20, qa * t4 / 8, qa * t3 / 6
     cll, clt, clw = qw * v * v * t5 / 20, qw * v * t4 / 8, qw * v * t3 / 6
     return np.stack([
-        app * ue * ue + cll * ne * ne, app * ue * un + cll * ne * nn,
-        app * un * un + cll * nn * nn,
+        app * ue * ue + cll * ne * ne + qp * t1, app * ue * un + cll * ne * nn,
+        app * un * un + cll * nn * nn + qp * t1,
         ue * apv, un * apv, ue * apa, un * apa,
         ne * clt, nn * clt, ne * clw, nn * clw,
         qa * t3 / 3, qa * t2 / 2, qa * t1,

@@ -202,7 +202,7 @@ def test_kalman_far_better_than_zoh_on_ctra_with_40_percent_loss():
            for name in NAMES}
     ratio = err["kalman"] / err["zoh"]
     # Measured (seed 3, 600 steps, J2735-quantised values, mean over the lost steps):
-    # zoh 4.44 m, linear 0.098 m, kalman 0.0007 m: a Kalman/ZOH ratio of 1.6e-4.
+    # zoh 4.44 m, linear 0.098 m, kalman 0.0040 m: a Kalman/ZOH ratio of 9.0e-4.
     assert ratio < 0.01, err
     assert err["kalman"] < err["linear"] < err["zoh"]
 
@@ -215,7 +215,7 @@ def test_kalman_beats_zoh_with_gnss_noise_and_smoother_helps():
     online = position_error(reconstruct(rec, t, est), truth, lost).mean()
     offline = position_error(reconstruct(rec, t, est, mode="offline"), truth, lost).mean()
     # Measured (seed 4, 1 m GNSS noise, mean over the lost steps): zoh 4.42 m, online
-    # 0.129 m (ratio 0.029), offline (smoothed) 0.049 m.
+    # 0.38 m (ratio 0.086), offline (smoothed) 0.26 m.
     assert online < 0.25 * zoh
     assert offline < online
 
