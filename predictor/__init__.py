@@ -7,6 +7,8 @@ lengths) and :class:`predictor.windows.Windows` (what every predictor takes).
 """
 
 from .errors import ConfigError, InputError, ModelFolderError, PredictorError
+from .estimators import (ESTIMATORS, Estimator, Kalman, Linear, Received, Reconstruction,
+                         ZeroOrderHold, parse_estimator, reconstruct)
 from .signals import DT_S, HISTORY, HORIZON, INDEX, SIGNALS
 from .windows import Predictor, Windows, from_host_frame, to_host_frame
 from .split import split_by_scenario
@@ -19,4 +21,7 @@ __all__ = [
     "split_by_scenario",
     "BASELINES", "CTRA", "CTRV", "ConstantAcceleration", "ConstantVelocity", "Kinematic",
     "score", "score_summary",
+    # estimators of lost BSMs (issue 5)
+    "ESTIMATORS", "Estimator", "Kalman", "Linear", "Received", "Reconstruction",
+    "ZeroOrderHold", "parse_estimator", "reconstruct",
 ]
