@@ -8,8 +8,8 @@ velocity is ``(v sin theta, v cos theta)``. Over a step ``T`` the heading turns 
 
     dx = v S0 + a S1,   dy = v C0 + a C1,   Sk = int_0^T tau^k sin(theta + omega tau) dtau
 
-(Ck with cos), in closed form, or by their Taylor series in ``omega T`` (to the 3rd order)
-where ``|omega T| < 1e-2`` and the closed form would cancel. A braking vehicle stops: when
+(Ck with cos), in a closed form about the step's midpoint whose three special functions
+switch to their series where ``|omega T| / 2 < 0.2`` and the closed form would cancel. A braking vehicle stops: when
 ``a < 0`` would make the speed negative within ``T`` the motion ends at the stop time
 (speed 0, heading frozen), so a long gap never drives the vehicle backwards.
 """
@@ -24,7 +24,7 @@ __all__ = ["STATE", "JAC_COLS", "JAC_ROWS", "jacobian_matrix", "moving_time", "p
 STATE = ("x_m", "y_m", "theta_rad", "v_mps", "omega_radps", "a_mps2")
 """Names of the state components, in order."""
 
-_SMALL = 1e-2  # |omega T| below which the Taylor series is used
+_SMALL = 0.2  # |omega T / 2| below which the integrals come from their series
 _DIAG = np.arange(6)
 # Off-diagonal Jacobian entries (row, col): d x / d(theta, v, omega, a), the same for y,
 # d theta / d omega, d v / d a.
@@ -35,44 +35,59 @@ JAC_COLS = np.array([2, 3, 4, 5, 2, 3, 4, 5, 4, 5])
 def moving_time(v: np.ndarray, a: np.ndarray, dt: np.ndarray) -> np.ndarray:
     """Time [s] the vehicle keeps moving within ``dt`` [s]: ``dt``, or the stop time
     ``-v / a`` when braking (``a < 0``) stops it earlier (0 when already stopped)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        stop = np.where(a < 0, -v / a, np.inf)
-    return np.clip(np.minimum(dt, stop), 0.0, None)
+    v, a, dt = np.broadcast_arrays(v, a, dt)
+    stops = v + a * dt < 0.0          # speed would go negative within dt (NaN: False)
+    if not stops.any():
+        return np.maximum(dt, 0.0)
+    stop = np.divide(-v, a, out=np.full(v.shape, np.inf), where=stops & (a < 0))
+    return np.maximum(np.minimum(dt, stop), 0.0)
 
 
 def _integrals(theta, omega, t, order):
-    """(S_k, C_k) for k = 0..order: int_0^t tau^k sin / cos(theta + omega tau) dtau."""
-    s0, c0 = np.sin(theta), np.cos(theta)
-    u = omega * t
-    small = np.abs(u) < _SMALL
-    w = np.where(small, 1.0, omega)
-    th1 = theta + u
-    s1, c1 = np.sin(th1), np.cos(th1)
-    big_s = [(c0 - c1) / w]
-    big_c = [(s1 - s0) / w]
-    tk = t
-    for k in range(1, order + 1):
-        big_s.append((k * big_c[k - 1] - tk * c1) / w)
-        big_c.append((tk * s1 - k * big_s[k - 1]) / w)
-        tk = tk * t
-    if not small.any():
-        return big_s, big_c
-    # Taylor series in u: Sk = sum_n coef_n * t^(k+n+1) / (k+n+1), n = 0..3.
-    powers = [t]
-    for m in range(2, order + 5):
-        powers.append(powers[-1] * t)
-    p = [None] + [powers[m - 1] / m for m in range(1, order + 5)]   # p[m] = t^m / m
-    w2 = omega * omega * 0.5
-    w3 = w2 * omega * (1.0 / 3.0)
-    sa, sb, sc, sd = s0, omega * c0, w2 * s0, w3 * c0
-    ca, cb, cc, cd = c0, omega * s0, w2 * c0, w3 * s0
-    out_s, out_c = [], []
-    for k in range(order + 1):
-        ts = sa * p[k + 1] + sb * p[k + 2] - sc * p[k + 3] - sd * p[k + 4]
-        tc = ca * p[k + 1] - cb * p[k + 2] - cc * p[k + 3] + cd * p[k + 4]
-        out_s.append(np.where(small, ts, big_s[k]))
-        out_c.append(np.where(small, tc, big_c[k]))
-    return out_s, out_c
+    """(S_k, C_k) for k = 0..order (<= 2): int_0^t tau^k sin / cos(theta + omega tau).
+
+    Written about the midpoint (tau = h + sigma, h = t / 2, x = omega h, heading at the
+    midpoint theta_m = theta + x), only the even parts of the integrand survive:
+    ``A0 = int cos(omega sigma) = 2h sinc(x)``, ``B1 = int sigma sin(omega sigma) =
+    2h^2 g(x)``, ``A2 = int sigma^2 cos(omega sigma) = 2h^3 q(x)`` over [-h, h], with
+    g(x) = (sin x - x cos x) / x^2 and q(x) = ((x^2 - 2) sin x + 2x cos x) / x^3, and
+    then S0 = s A0, S1 = h s A0 + c B1, S2 = h^2 s A0 + 2h c B1 + s A2 (s, c = sin, cos
+    theta_m; C_k likewise). Below |x| = 0.2 the three functions come from their series
+    (error < 1e-11), so no closed form is evaluated where it would cancel.
+    """
+    h = 0.5 * t
+    x = omega * h
+    sm, cm = np.sin(theta + x), np.cos(theta + x)
+    x2 = x * x
+    # Series everywhere, then the closed forms where |x| >= 0.2 (few: long gaps, tight turns).
+    sinc = 1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0))
+    g = x * (1.0 / 3 - x2 * (1.0 / 30 - x2 * (1.0 / 840 - x2 / 45360))) if order >= 1 else None
+    q = (1.0 / 3 - x2 * (1.0 / 10 - x2 * (1.0 / 168 - x2 / 6480))) if order >= 2 else None
+    big = ~(np.abs(x) < _SMALL) & np.isfinite(x)
+    if big.any():
+        xb = x[big]
+        sx, cx = np.sin(xb), np.cos(xb)
+        sinc = np.array(sinc, dtype=float)
+        sinc[big] = sx / xb
+        if order >= 1:
+            g = np.array(g, dtype=float)
+            g[big] = (sx - xb * cx) / (xb * xb)
+        if order >= 2:
+            q = np.array(q, dtype=float)
+            q[big] = ((xb * xb - 2.0) * sx + 2.0 * xb * cx) / (xb * xb * xb)
+    a0 = 2.0 * h * sinc
+    big_s, big_c = [sm * a0], [cm * a0]
+    if order >= 1:
+        b1 = 2.0 * h * h * g
+        hs0, hc0 = h * big_s[0], h * big_c[0]
+        big_s.append(hs0 + cm * b1)
+        big_c.append(hc0 - sm * b1)
+    if order >= 2:
+        a2 = 2.0 * h * h * h * q
+        hb = 2.0 * h * b1
+        big_s.append(h * hs0 + cm * hb + sm * a2)
+        big_c.append(h * hc0 - sm * hb + cm * a2)
+    return big_s, big_c
 
 
 def predict_mean(state: np.ndarray, dt: np.ndarray) -> np.ndarray:

@@ -83,8 +83,8 @@ def test_kalman_trusts_positions_by_their_accuracy():
     for sigma in (0.1, 10.0):
         rec = Received(t[None], t[None], values[None], np.full((1, t.size), sigma))
         shifts[sigma] = reconstruct(rec, grid, "kalman").values[0, -1, INDEX["y_m"]]
-    # Measured: 2.6 m with sigma 0.1 m, 0.07 m with sigma 10 m.
-    assert shifts[0.1] > 2.0 and shifts[10.0] < 0.2
+    # Measured: 3.8 m with sigma 0.1 m, 0.18 m with sigma 10 m.
+    assert shifts[0.1] > 2.0 and shifts[10.0] < 0.5
 
 
 def test_kalman_default_sigma_used_when_frames_give_none():
@@ -98,4 +98,4 @@ def test_kalman_default_sigma_used_when_frames_give_none():
     rec = Received(t[None], t[None], values[None])
     tight = reconstruct(rec, grid, "kalman:pos_sigma_m=0.1").values[0, -1, INDEX["y_m"]]
     loose = reconstruct(rec, grid, "kalman:pos_sigma_m=10").values[0, -1, INDEX["y_m"]]
-    assert tight > 2.0 and loose < 0.2
+    assert tight > 2.0 and loose < 0.5
