@@ -79,4 +79,5 @@ class Estimator(ABC):
     def estimate(self, frames: Frames) -> np.ndarray:
         """Values (n_senders, n_steps, len(SIGNALS)) on ``frames.grid_s``: the state at each
         grid time from the frames usable there (``frames.mode`` says online or offline);
-        NaN for a signal before it was first heard; heading in [0, 360)."""
+        NaN for a signal before it was first heard; heading in any range (the caller
+        wraps it to [0, 360))."""

@@ -95,12 +95,13 @@ def _line(anchor, g_anchor, other, g_other, t):
     (g_anchor, anchor) and (g_other, other), computed from the anchor (so it is exact at
     the anchor's time); the anchor's value where ``other`` is NaN. Arrays broadcast to
     (n_senders, n_steps, n_signals); heading wraps."""
-    diff = other - anchor
-    diff[..., _HEADING] = _wrap180(diff[..., _HEADING])
+    out = other - anchor                  # in place from here: one big array
+    out[..., _HEADING] = _wrap180(out[..., _HEADING])
     with np.errstate(invalid="ignore", divide="ignore"):
-        out = anchor + diff / (g_other - g_anchor) * (t - g_anchor)
-    out = np.where(np.isnan(other), anchor, out)
-    out[..., _HEADING] = np.mod(out[..., _HEADING], 360.0)
+        out /= g_other - g_anchor
+        out *= t - g_anchor
+    out += anchor
+    np.copyto(out, anchor, where=np.isnan(other))
     return out
 
 
@@ -206,6 +207,7 @@ def reconstruct(received: Received, grid_s, estimator: str | Estimator = "zoh", 
         raise ConfigError("cutoff_s applies to mode='online' only (offline uses every frame)")
     frames = prepare(received, grid, cutoff, mode)
     values = est.estimate(frames)
+    values[:, :, _HEADING] = np.mod(values[:, :, _HEADING], 360.0)
     return Reconstruction(np.array(grid), values, frames.age_s())
 
 

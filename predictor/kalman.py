@@ -70,17 +70,6 @@ _AUX = ("steering_wheel_deg", "accel_lat_mps2")
 _AUX_IDX = [INDEX[n] for n in _AUX]
 _HEADING = INDEX["heading_deg"]
 
-# Upper-triangle entries of the process-noise matrix, state order (x, y, theta, v,
-# omega, a), as :func:`_process_noise` returns them; _Q_ROWS / _Q_COLS / _Q_PICK add the
-# mirrored lower-triangle entries.
-_Q_UPPER_ROWS = np.array([0, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 3, 3, 5, 2, 2, 4])
-_Q_UPPER_COLS = np.array([0, 1, 1, 3, 3, 5, 5, 2, 2, 4, 4, 3, 5, 5, 2, 4, 4])
-_OFF = np.nonzero(_Q_UPPER_ROWS != _Q_UPPER_COLS)[0]
-_Q_ROWS = np.concatenate([_Q_UPPER_ROWS, _Q_UPPER_COLS[_OFF]])
-_Q_COLS = np.concatenate([_Q_UPPER_COLS, _Q_UPPER_ROWS[_OFF]])
-_Q_PICK = np.concatenate([np.arange(_Q_UPPER_ROWS.size), _OFF])
-
-
 class Kalman(Estimator):
     """CTRA extended Kalman filter (see the module docstring).
 
@@ -119,45 +108,43 @@ class Kalman(Estimator):
     def estimate(self, frames: Frames) -> np.ndarray:
         n_senders, n_steps = frames.shape
         n_used = frames.gen_s.shape[1]
+        out = np.full((n_senders, n_steps, len(SIGNALS)), np.nan)
         if n_used == 0:
-            return np.full((n_senders, n_steps, len(SIGNALS)), np.nan)
-        per_frame = self._filter(frames, smooth=frames.mode == "offline")   # (K, S, 8)
-        flat = per_frame.reshape(n_used * n_senders, len(SIGNALS))
-        rows = np.clip(frames.last, 0, n_used - 1) * n_senders + np.arange(n_senders)[:, None]
-        out = flat[rows]                                   # state at the newest frame
+            return out
+        post, fresh, heard = self._filter(frames, smooth=frames.mode == "offline")
+        rows = (np.clip(frames.last, 0, n_used - 1) * n_senders
+                + np.arange(n_senders)[:, None])           # into the (K * S) tables
         age = frames.age_s()
-        gap = (frames.last >= 0) & (age > TIME_EPS_S)
+        known = frames.last >= 0
+        at_frame = known & (np.abs(age) <= TIME_EPS_S)
+        out[at_frame] = fresh[rows[at_frame]]
+        gap = known & ~at_frame
         if gap.any():
-            block = out[gap]
-            state = block[:, _CORE_IDX] * _CORE_SCALE
+            picked = rows[gap]
+            block = post[picked]
             with np.errstate(invalid="ignore"):
-                moved = predict_mean(state, age[gap]) / _CORE_SCALE
-            moved[:, 2] = np.mod(moved[:, 2], 360.0)
-            block[:, _CORE_IDX] = moved
+                block[:, _CORE_IDX] = predict_mean(block[:, _CORE_IDX] * _CORE_SCALE,
+                                                   age[gap]) * _INV_SCALE
+            block[~heard[picked]] = np.nan
             out[gap] = block
-        # Received values stand as received at age 0; NaN until a signal is first heard.
-        held, _, fixed = frames.hold(frames.last)
-        own = np.isfinite(held)
-        if fixed is not None:
-            own[fixed[0], fixed[1], fixed[2]] = False
-        own &= (np.abs(age) <= TIME_EPS_S)[:, :, None]
-        np.copyto(out, held, where=own)
-        np.copyto(out, held, where=np.isnan(held))
         return out
 
     def _filter(self, frames: Frames, smooth: bool):
-        """Posterior (or, with ``smooth``, smoothed) signals at every used frame, frame-major
-        (n_used, n_senders, len(SIGNALS)) in signal units (heading in [0, 360)); NaN
-        before the filter (or the aux signal) starts.
+        """Run the filters over every sender's used frames, frame rank by frame rank.
+
+        Returns three frame-major tables of (n_used * n_senders, len(SIGNALS)) rows (row
+        k * n_senders + s is sender s's k-th used frame), in signal units: ``post`` the
+        posterior (or, with ``smooth``, smoothed) state, NaN before the filter starts;
+        ``fresh`` the frame's own values where it has them, else ``post``, NaN where a
+        signal is not yet heard; ``heard`` (bool) whether each signal has been heard.
 
         Components-first layout inside: state (6, S), covariance (6, 6, S), so each
         operation runs on contiguous rows of n_senders values.
         """
         n_senders, n_used = frames.gen_s.shape
+        n_sig = len(SIGNALS)
         gen = np.ascontiguousarray(frames.gen_s.T)                           # (K, S)
-        z_all = np.ascontiguousarray(
-            frames.values[:, :, _CORE_IDX].transpose(1, 2, 0)) * _CORE_SCALE[:, None]
-        za_all = np.ascontiguousarray(frames.values[:, :, _AUX_IDX].transpose(1, 2, 0))
+        vals = np.ascontiguousarray(frames.values.transpose(1, 2, 0))        # (K, 8, S)
         sigma = frames.pos_sigma_m.T
         sigma = np.where(np.isfinite(sigma), sigma, self.pos_sigma_m)
         lsb_var = np.array([LSB[n] ** 2 / 12.0 for n in _CORE]) * _CORE_SCALE ** 2
@@ -168,6 +155,8 @@ class Kalman(Estimator):
         qp = self.q_pos_mps ** 2
         q_aux = (np.array([self.q_steer_dps, self.q_lat_mps3]) ** 2)[:, None]
         prior_var = (_PRIOR_SD ** 2)[:, None]
+        scale = _CORE_SCALE[:, None]
+        inv_scale = _INV_SCALE[:, None]
 
         x = np.zeros((6, n_senders))
         p = np.zeros((6, 6, n_senders))
@@ -176,7 +165,11 @@ class Kalman(Estimator):
         xa = np.zeros((2, n_senders))
         pa = np.zeros((2, n_senders))
         started_a = np.zeros((2, n_senders), bool)
-        per_frame = np.empty((n_used, n_senders, len(SIGNALS)))
+        heard = np.zeros((n_sig, n_senders), bool)
+        post_t = np.empty((n_used, n_senders, n_sig))
+        fresh_t = np.empty((n_used, n_senders, n_sig))
+        heard_t = np.empty((n_used, n_senders, n_sig), bool)
+        row = np.empty((n_sig, n_senders))
         if smooth:
             post = np.full((n_used, 6, n_senders), np.nan)
             post_a = np.full((n_used, 2, n_senders), np.nan)
@@ -194,9 +187,11 @@ class Kalman(Estimator):
         eye = np.eye(6)[:, :, None]
         for k in range(n_used):
             g = gen[k]
-            z = z_all[k]
+            v_k = vals[k]
+            z = v_k[_CORE_IDX] * scale
             present = np.isfinite(g)
-            have = np.isfinite(z) & present
+            have8 = np.isfinite(v_k) & present
+            have = have8[_CORE_IDX]
             step = started & present
             dt = np.where(step, g - g_last, 0.0)
             # Predict (rows not stepping have dt = 0: F = I, Q = 0). F = I + sparse entries.
@@ -211,7 +206,7 @@ class Kalman(Estimator):
             p[:, 1] += jac[4] * fp[:, 2] + jac[5] * fp[:, 3] + jac[6] * fp[:, 4] + jac[7] * fp[:, 5]
             p[:, 2] += jac[8] * fp[:, 4]
             p[:, 3] += jac[9] * fp[:, 5]
-            p[_Q_ROWS, _Q_COLS] += _process_noise(x, dt, qa, qw, qp)[_Q_PICK]
+            _add_process_noise(p, x, dt, qa, qw, qp)
             x = x_new
             if smooth:
                 keep_prior[k] = x
@@ -229,9 +224,12 @@ class Kalman(Estimator):
                 innov = z[i] - x[i]
                 if i == 2:
                     innov = np.mod(innov + math.pi, 2 * math.pi) - math.pi
-                inv = np.where(mi, 1.0 / (col[i] + r[i]), 0.0)
+                inv = 1.0 / (col[i] + r[i])
+                if not mi.all():
+                    inv = np.where(mi, inv, 0.0)
+                    innov = np.where(mi, innov, 0.0)
                 gain = col * inv
-                x += gain * np.where(mi, innov, 0.0)
+                x += gain * innov
                 np.multiply(gain[:, None, :], p[i][None, :, :], out=tmp)
                 p -= tmp
             x[2] = np.mod(x[2] + math.pi, 2 * math.pi) - math.pi
@@ -243,15 +241,9 @@ class Kalman(Estimator):
                 p[:, :, start] = eye * np.where(hv, r[:, start], prior_var)[None, :, :]
                 started |= start
             g_last = np.where(step | start, g, g_last)
-            core_k = np.where(started, x, np.nan)
-            if smooth:
-                post[k] = core_k
-            core_k = core_k * _INV_SCALE[:, None]
-            core_k[2] = np.mod(core_k[2], 360.0)
-            per_frame[k][:, _CORE_IDX] = core_k.T
             # Aux random walks: predict from the previous used frame, update if measured.
-            za = za_all[k]
-            have_a = np.isfinite(za) & present
+            have_a = have8[_AUX_IDX]
+            za = v_k[_AUX_IDX]
             step_a = started_a & present
             pa = pa + q_aux * np.where(step_a, _aux_dt(gen, k), 0.0)
             if smooth:
@@ -265,19 +257,28 @@ class Kalman(Estimator):
             xa = np.where(new_a, za, xa)
             pa = np.where(new_a, aux_var, pa)
             started_a |= new_a
-            aux_k = np.where(started_a, xa, np.nan)
-            per_frame[k][:, _AUX_IDX] = aux_k.T
+            # The tables.
+            heard |= have8
+            row[_CORE_IDX] = np.where(started, x * inv_scale, np.nan)
+            row[_AUX_IDX] = np.where(started_a, xa, np.nan)
+            post_t[k] = row.T
+            heard_t[k] = heard.T
+            fresh_t[k] = np.where(have8, v_k, np.where(heard, row, np.nan)).T
             if smooth:
-                post_a[k] = aux_k
+                post[k] = np.where(started, x, np.nan)
+                post_a[k] = row[_AUX_IDX]
                 keep_p[k] = p
                 keep_pa[k] = pa
         if smooth:
             post, post_a = _rts(post, keep_p, keep_prior, keep_pp, keep_j, stepped,
                                 post_a, keep_pa, keep_ppa, stepped_a)
-            per_frame[:, :, _CORE_IDX] = post.transpose(0, 2, 1) * _INV_SCALE
-            per_frame[:, :, _HEADING] = np.mod(per_frame[:, :, _HEADING], 360.0)
-            per_frame[:, :, _AUX_IDX] = post_a.transpose(0, 2, 1)
-        return per_frame
+            post_t[:, :, _CORE_IDX] = post.transpose(0, 2, 1) * _INV_SCALE
+            post_t[:, :, _AUX_IDX] = post_a.transpose(0, 2, 1)
+            own = np.isfinite(vals.transpose(0, 2, 1)) & np.isfinite(gen)[:, :, None]
+            fresh_t = np.where(own, vals.transpose(0, 2, 1),
+                               np.where(heard_t, post_t, np.nan))
+        shape = (n_used * n_senders, n_sig)
+        return post_t.reshape(shape), fresh_t.reshape(shape), heard_t.reshape(shape)
 
 
 def _aux_dt(gen: np.ndarray, k: int) -> np.ndarray:
@@ -287,12 +288,11 @@ def _aux_dt(gen: np.ndarray, k: int) -> np.ndarray:
     return np.nan_to_num(gen[k] - gen[k - 1])
 
 
-def _process_noise(x: np.ndarray, dt: np.ndarray, qa: float, qw: float,
-                   qp: float) -> np.ndarray:
-    """(17, S) process-noise entries (rows :data:`_Q_UPPER_ROWS`, cols
-    :data:`_Q_UPPER_COLS`) over (S,) steps [s] for states (6, S): the jerk chain along the
-    heading, the yaw-acceleration chain across it (scaled by speed) and a position random
-    walk (PSD ``qp``)."""
+def _add_process_noise(p: np.ndarray, x: np.ndarray, dt: np.ndarray, qa: float, qw: float,
+                       qp: float) -> None:
+    """Add, in place, the process noise over (S,) steps [s] to covariances (6, 6, S) of
+    states (6, S): the jerk chain (PSD ``qa``) along the heading, the yaw-acceleration
+    chain (PSD ``qw``) across it (scaled by speed) and a position random walk (``qp``)."""
     th, v = x[2], np.abs(x[3])
     ue, un = np.sin(th), np.cos(th)     # along-track unit vector (east, north)
     ne, nn = un, -ue                     # d(velocity direction) / d(theta)
@@ -302,14 +302,29 @@ def _process_noise(x: np.ndarray, dt: np.ndarray, qa: float, qw: float,
     t4 = t3 * t1
     t5 = t4 * t1
     app, apv, apa = qa * t5 / 20, qa * t4 / 8, qa * t3 / 6
-    cll, clt, clw = qw * v * v * t5 / 20, qw * v * t4 / 8, qw * v * t3 / 6
-    return np.stack([
-        app * ue * ue + cll * ne * ne + qp * t1, app * ue * un + cll * ne * nn,
-        app * un * un + cll * nn * nn + qp * t1,
-        ue * apv, un * apv, ue * apa, un * apa,
-        ne * clt, nn * clt, ne * clw, nn * clw,
-        qa * t3 / 3, qa * t2 / 2, qa * t1,
-        qw * t3 / 3, qw * t2 / 2, qw * t1])
+    qwv = qw * v
+    cll, clt, clw = qwv * v * t5 / 20, qwv * t4 / 8, qwv * t3 / 6
+    walk = qp * t1
+    p[0, 0] += app * ue * ue + cll * ne * ne + walk
+    p[1, 1] += app * un * un + cll * nn * nn + walk
+    e = app * ue * un + cll * ne * nn
+    p[0, 1] += e
+    p[1, 0] += e
+    for (pos, comp), value in (((0, 3), ue * apv), ((1, 3), un * apv), ((0, 5), ue * apa),
+                               ((1, 5), un * apa), ((0, 2), ne * clt), ((1, 2), nn * clt),
+                               ((0, 4), ne * clw), ((1, 4), nn * clw)):
+        p[pos, comp] += value
+        p[comp, pos] += value
+    p[3, 3] += qa * t3 / 3
+    e = qa * t2 / 2
+    p[3, 5] += e
+    p[5, 3] += e
+    p[5, 5] += qa * t1
+    p[2, 2] += qw * t3 / 3
+    e = qw * t2 / 2
+    p[2, 4] += e
+    p[4, 2] += e
+    p[4, 4] += qw * t1
 
 
 def _rts(post, keep_p, keep_prior, keep_pp, keep_j, stepped, post_a, keep_pa, keep_ppa,

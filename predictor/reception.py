@@ -30,14 +30,13 @@ from functools import cached_property
 import numpy as np
 
 from .errors import InputError
-from .signals import INDEX, SIGNALS
+from .signals import SIGNALS
 
 __all__ = ["Received", "Reconstruction", "Frames", "prepare", "TIME_EPS_S"]
 
 TIME_EPS_S = 1e-9
 """Tolerance [s] of "gen time at or before the grid time" and of "age 0"."""
 
-_HEADING = INDEX["heading_deg"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,8 +156,10 @@ class Frames:
         Gen times of the accepted frames [s], strictly increasing per sender; NaN after
         ``count``.
     values : (n_senders, n_used, len(SIGNALS)) float64
-        Their values (heading wrapped to [0, 360)); NaN = unavailable; rows at or after
-        ``count`` are padding, whatever they hold (read them through :meth:`take`).
+        Their values as received (heading in any range: estimators take differences
+        modulo 360 and :func:`predictor.estimators.reconstruct` wraps the output); NaN =
+        unavailable; rows at or after ``count`` are padding, whatever they hold (read
+        them through :meth:`take`).
     pos_sigma_m : (n_senders, n_used) float64
         Their 1-sigma position accuracy [m]; NaN = unknown.
     count : (n_senders,) int64
@@ -316,10 +317,6 @@ def prepare(received: Received, grid_s: np.ndarray, cutoff_s: np.ndarray | None,
         # Every used frame sits where it is: views, no gathers.
         gen_used = np.where(valid, gen[:, :n_used], np.nan)
         values = received.values[:, :n_used]
-        heading = values[:, :, _HEADING]
-        if ((heading < 0) | (heading >= 360)).any():
-            values = values.copy()
-            values[:, :, _HEADING] = np.mod(heading, 360.0)
         sigma = (np.full(gen_used.shape, np.nan) if received.pos_sigma_m is None else
                  np.where(valid, received.pos_sigma_m[:, :n_used], np.nan))
         step_used = np.where(valid, step[:, :n_used], n_steps)
@@ -331,7 +328,6 @@ def prepare(received: Received, grid_s: np.ndarray, cutoff_s: np.ndarray | None,
         gen_used = np.where(valid, np.take_along_axis(gen, pick, axis=1), np.nan)
         values = np.take_along_axis(received.values, pick[:, :, None], axis=1)
         values = np.where(valid[:, :, None], values, np.nan)
-        values[:, :, _HEADING] = np.mod(values[:, :, _HEADING], 360.0)
         if received.pos_sigma_m is None:
             sigma = np.full(gen_used.shape, np.nan)
         else:
