@@ -2,8 +2,9 @@
 
 1,000 senders x 600 s at 10 Hz (6 million grid samples) heard by one receiver through a
 Gilbert-Elliott channel with 30 % loss (mean burst 3 frames), reconstructed online by each
-estimator. Prints, per estimator, the wall time, grid samples per second and the mean
-position error on the lost steps against the truth. Target: >= 1e6 samples/s for
+estimator. Prints, per estimator, the wall time (the fastest of ``--repeat`` runs; the
+first run of each also pays the page faults of its fresh output arrays), grid samples per
+second and the position error on the lost steps against the truth. Target: >= 1e6 samples/s for
 ``kalman`` on one core, more for the others. Usage::
 
     taskset -c 0 python bench/estimators.py [--senders 1000] [--seconds 600]
@@ -96,6 +97,8 @@ def main(argv=None) -> int:
     parser.add_argument("--estimators", default="zoh,linear,kalman")
     parser.add_argument("--drop", default="gilbert-elliott:loss=0.3,burst=3")
     parser.add_argument("--seed", type=int, default=2026)
+    parser.add_argument("--repeat", type=int, default=2,
+                        help="runs per estimator; the fastest is reported")
     args = parser.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     n_steps = int(round(args.seconds / DT_S))
@@ -109,11 +112,15 @@ def main(argv=None) -> int:
           f"{args.drop}: {lost.mean():.1%} lost (setup {time.perf_counter() - start:.1f} s)")
     xy = [INDEX["x_m"], INDEX["y_m"]]
     for spec in args.estimators.split(","):
-        start = time.perf_counter()
-        out = reconstruct(rec, grid, spec, cutoff_s=cutoff)
-        wall = time.perf_counter() - start
+        walls = []
+        for _ in range(max(args.repeat, 1)):
+            start = time.perf_counter()
+            out = reconstruct(rec, grid, spec, cutoff_s=cutoff)
+            walls.append(time.perf_counter() - start)
+        wall = min(walls)
         err = np.hypot(*np.moveaxis(out.values[..., xy] - true[..., xy], -1, 0))
-        print(f"{spec:>8}: {wall:6.2f} s  {samples / wall / 1e6:6.2f} M samples/s  "
+        print(f"{spec:>8}: {wall:6.2f} s (best of {len(walls)}; all "
+              f"{', '.join(f'{w:.2f}' for w in walls)})  {samples / wall / 1e6:5.2f} M samples/s  "
               f"position error on lost steps {np.nanmean(err[lost]):.3f} m (mean), "
               f"{np.nanpercentile(err[lost], 90):.3f} m (90 %)")
     return 0

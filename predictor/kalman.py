@@ -111,32 +111,43 @@ class Kalman(Estimator):
         out = np.full((n_senders, n_steps, len(SIGNALS)), np.nan)
         if n_used == 0:
             return out
-        post, fresh, heard = self._filter(frames, smooth=frames.mode == "offline")
-        rows = (np.clip(frames.last, 0, n_used - 1) * n_senders
-                + np.arange(n_senders)[:, None])           # into the (K * S) tables
-        age = frames.age_s()
-        known = frames.last >= 0
+        post, heard = self._filter(frames, smooth=frames.mode == "offline")
+        last = np.maximum(frames.last, 0)
+        senders = np.arange(n_senders)[:, None]
+        rows = (last * n_senders + senders).ravel()           # into the (K * S) tables
+        own_rows = (senders * n_used + last).ravel()          # into frames.values
+        age = frames.age_s().ravel()
+        known = (frames.last >= 0).ravel()
         at_frame = known & (np.abs(age) <= TIME_EPS_S)
-        out[at_frame] = fresh[rows[at_frame]]
-        gap = known & ~at_frame
-        if gap.any():
-            picked = rows[gap]
-            block = post[picked]
+        flat = out.reshape(n_senders * n_steps, len(SIGNALS))
+        # At a frame's own time: its values as received; what it lacks from the filter.
+        index = np.flatnonzero(at_frame)
+        block = np.take(frames.values.reshape(-1, len(SIGNALS)), own_rows[index], axis=0)
+        lacks = np.isnan(block)
+        if lacks.any():
+            which = np.nonzero(lacks)
+            picked = rows[index[which[0]]]
+            block[which] = np.where(heard[picked, which[1]], post[picked, which[1]], np.nan)
+        flat[index] = block
+        # Between frames: the filter's state predicted to the grid time.
+        index = np.flatnonzero(known & ~at_frame)
+        if index.size:
+            picked = rows[index]
+            block = np.take(post, picked, axis=0)
             with np.errstate(invalid="ignore"):
                 block[:, _CORE_IDX] = predict_mean(block[:, _CORE_IDX] * _CORE_SCALE,
-                                                   age[gap]) * _INV_SCALE
-            block[~heard[picked]] = np.nan
-            out[gap] = block
+                                                   age[index]) * _INV_SCALE
+            block[~np.take(heard, picked, axis=0)] = np.nan
+            flat[index] = block
         return out
 
     def _filter(self, frames: Frames, smooth: bool):
         """Run the filters over every sender's used frames, frame rank by frame rank.
 
-        Returns three frame-major tables of (n_used * n_senders, len(SIGNALS)) rows (row
-        k * n_senders + s is sender s's k-th used frame), in signal units: ``post`` the
-        posterior (or, with ``smooth``, smoothed) state, NaN before the filter starts;
-        ``fresh`` the frame's own values where it has them, else ``post``, NaN where a
-        signal is not yet heard; ``heard`` (bool) whether each signal has been heard.
+        Returns two frame-major tables of (n_used * n_senders, len(SIGNALS)) rows (row
+        k * n_senders + s is sender s's k-th used frame): ``post`` the posterior (or, with
+        ``smooth``, smoothed) state in signal units, NaN before the filter starts, and
+        ``heard`` (bool) whether each signal has been heard by then.
 
         Components-first layout inside: state (6, S), covariance (6, 6, S), so each
         operation runs on contiguous rows of n_senders values.
@@ -144,7 +155,7 @@ class Kalman(Estimator):
         n_senders, n_used = frames.gen_s.shape
         n_sig = len(SIGNALS)
         gen = np.ascontiguousarray(frames.gen_s.T)                           # (K, S)
-        vals = np.ascontiguousarray(frames.values.transpose(1, 2, 0))        # (K, 8, S)
+        vals = frames.values                                                 # (S, K, 8)
         sigma = frames.pos_sigma_m.T
         sigma = np.where(np.isfinite(sigma), sigma, self.pos_sigma_m)
         lsb_var = np.array([LSB[n] ** 2 / 12.0 for n in _CORE]) * _CORE_SCALE ** 2
@@ -167,7 +178,6 @@ class Kalman(Estimator):
         started_a = np.zeros((2, n_senders), bool)
         heard = np.zeros((n_sig, n_senders), bool)
         post_t = np.empty((n_used, n_senders, n_sig))
-        fresh_t = np.empty((n_used, n_senders, n_sig))
         heard_t = np.empty((n_used, n_senders, n_sig), bool)
         row = np.empty((n_sig, n_senders))
         if smooth:
@@ -187,7 +197,7 @@ class Kalman(Estimator):
         eye = np.eye(6)[:, :, None]
         for k in range(n_used):
             g = gen[k]
-            v_k = vals[k]
+            v_k = np.ascontiguousarray(vals[:, k].T)                            # (8, S)
             z = v_k[_CORE_IDX] * scale
             present = np.isfinite(g)
             have8 = np.isfinite(v_k) & present
@@ -263,7 +273,6 @@ class Kalman(Estimator):
             row[_AUX_IDX] = np.where(started_a, xa, np.nan)
             post_t[k] = row.T
             heard_t[k] = heard.T
-            fresh_t[k] = np.where(have8, v_k, np.where(heard, row, np.nan)).T
             if smooth:
                 post[k] = np.where(started, x, np.nan)
                 post_a[k] = row[_AUX_IDX]
@@ -274,11 +283,8 @@ class Kalman(Estimator):
                                 post_a, keep_pa, keep_ppa, stepped_a)
             post_t[:, :, _CORE_IDX] = post.transpose(0, 2, 1) * _INV_SCALE
             post_t[:, :, _AUX_IDX] = post_a.transpose(0, 2, 1)
-            own = np.isfinite(vals.transpose(0, 2, 1)) & np.isfinite(gen)[:, :, None]
-            fresh_t = np.where(own, vals.transpose(0, 2, 1),
-                               np.where(heard_t, post_t, np.nan))
         shape = (n_used * n_senders, n_sig)
-        return post_t.reshape(shape), fresh_t.reshape(shape), heard_t.reshape(shape)
+        return post_t.reshape(shape), heard_t.reshape(shape)
 
 
 def _aux_dt(gen: np.ndarray, k: int) -> np.ndarray:

@@ -194,8 +194,9 @@ class Frames:
             fill = -1 if per_frame.dtype.kind in "iu" else np.nan
             return np.full(rows.shape + tail, fill, dtype=per_frame.dtype)
         flat = per_frame.reshape((n_senders * n_used,) + tail)
-        index = np.arange(n_senders)[:, None] * n_used + np.clip(rows, 0, n_used - 1)
-        out = flat[index]
+        index = np.minimum(np.maximum(rows, 0), n_used - 1)
+        index += np.arange(0, n_senders * n_used, n_used)[:, None]
+        out = np.take(flat, index.ravel(), axis=0).reshape(rows.shape + tail)
         if not inside.all():
             out[~inside] = -1 if per_frame.dtype.kind in "iu" else np.nan
         return out
