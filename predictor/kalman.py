@@ -18,24 +18,30 @@ Noise. Measurement variances are the J2735 quantisation, LSB^2 / 12 (position 1e
 ~ 1.1 cm, speed 0.02 m/s, heading 0.0125 deg, yaw rate 0.01 deg/s, steering 1.5 deg,
 acceleration 0.01 m/s^2), plus, for position, the square of the BSM's own 1-sigma
 accuracy (``Received.pos_sigma_m``, its semi-major axis), or of ``pos_sigma_m`` where a
-frame does not give it. The default 1.5 m is the open-sky 1-sigma horizontal error of the
-single-frequency, non-RTK automotive GNSS receivers typical of DSRC on-board units (their
-data sheets quote 1.5 to 2.5 m CEP); a smaller value trusts raw positions more.
+frame does not give it. The default 1.5 m is a judgement, not a measurement: a typical
+open-sky 1-sigma horizontal error of a single-frequency, non-RTK GNSS receiver such as
+DSRC on-board units carry (J2735's semi-major axis is a 1-sigma figure). Use a smaller
+value for RTK-grade or smoothed positions (NGSIM's are smoothed video tracks).
 
 Initialisation and outputs. A sender's filter starts at its first used frame with a
 position (measured components taken as they are, the others from wide priors), so the
 CTRA signals are NaN before that. A grid value is the filter's state at the newest used
 frame predicted to the grid time (online), or the smoothed state (offline, a
 Rauch-Tung-Striebel pass over the frames; aux signals smoothed likewise) predicted the same
-way. A signal is NaN until first heard; at age 0 (a frame's gen time on the grid point)
-the frame's own values are returned as received, so the estimator only fills gaps.
+way (offline keeps every frame's covariance: about 3 x 36 floats per sender and frame).
+A signal is NaN until first heard; at age 0 (a frame's gen time on the grid point) the
+frame's own values are returned as received, so the estimator only fills gaps (a signal
+the frame lacks comes from the filter).
 
 Implementation. Own vectorized numpy rather than filterpy: filterpy (unmaintained) keeps
-one filter object per sender and steps them in Python, about a thousand times slower than
-the target of 1e6 grid samples per second. Here the loop runs over frame *ranks* (the k-th
-used frame of every sender at once), each step a handful of array operations on (n_senders,
-6, 6) stacks, and the grid values come from one vectorized CTRA prediction of all
-(n_senders, n_steps) points.
+one filter object per sender and steps it from Python, so the benchmark's 4.4 million
+frames would each cost a Python-level predict and update with small-matrix calls (an
+estimate of minutes, against the target of seconds). Here the loop runs over frame
+*ranks* (the k-th used frame of every sender at once) in a components-first layout
+(state (6, n_senders), covariance (6, 6, n_senders)), so each of its ~150 array operations
+per rank runs on contiguous rows of n_senders values, and F P F^T uses the Jacobian's
+sparsity; the grid values come from one vectorized CTRA prediction of every grid point
+that falls between frames.
 """
 
 from __future__ import annotations

@@ -376,3 +376,18 @@ def test_online_outputs_never_depend_on_frames_received_later(case, tau, name, p
     before = cutoff <= tau
     np.testing.assert_array_equal(a.values[:, before], b.values[:, before])
     np.testing.assert_array_equal(a.age_s[:, before], b.age_s[:, before])
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_conformance_default_construction_params_and_pickling(name):
+    import pickle
+
+    cls = ESTIMATORS[name]
+    est = cls().validate()
+    assert est.name == name and repr(est).startswith(cls.__name__)
+    assert set(est.get_params()) == set(cls.param_names())
+    clone = pickle.loads(pickle.dumps(est))
+    assert clone.get_params() == est.get_params()
+    t, truth, keep, rec = lossy_ctra(seed=6, seconds=3.0, noise_m=0.5)
+    np.testing.assert_array_equal(reconstruct(rec, t, clone).values,
+                                  reconstruct(rec, t, est).values)
