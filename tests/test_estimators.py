@@ -391,3 +391,14 @@ def test_conformance_default_construction_params_and_pickling(name):
     t, truth, keep, rec = lossy_ctra(seed=6, seconds=3.0, noise_m=0.5)
     np.testing.assert_array_equal(reconstruct(rec, t, clone).values,
                                   reconstruct(rec, t, est).values)
+
+
+def test_received_from_senders_pads_with_nan():
+    rows = signal_rows(x_m=[1.0, 2.0])
+    rec = Received.from_senders([[0.0, 0.1], []], [[0.0, 0.1], []], [rows, np.zeros((0, N_SIG))],
+                                pos_sigma_m=[[1.0, 2.0], []])
+    assert rec.gen_time_s.shape == (2, 2) and np.isnan(rec.gen_time_s[1]).all()
+    assert rec.values.shape == (2, 2, N_SIG) and rec.pos_sigma_m[0, 1] == 2.0
+    out = reconstruct(rec, [0.0, 0.1], "zoh")
+    np.testing.assert_array_equal(out.values[0, :, X], [1.0, 2.0])
+    assert np.isnan(out.values[1]).all()
