@@ -282,7 +282,7 @@ def prepare(received: Received, grid_s: np.ndarray, cutoff_s: np.ndarray | None,
     padding = np.isnan(gen) | np.isnan(rx)
     step_gen = _row_searchsorted(grid_s, np.where(padding, np.inf, gen), TIME_EPS_S)
     if mode == "online":
-        if cutoff_s.strides[0] == 0:      # one row shared by every sender
+        if cutoff_s.strides[0] == 0 and n_senders:      # one row shared by every sender
             cut = np.broadcast_to(np.minimum.accumulate(cutoff_s[0, ::-1])[::-1],
                                   cutoff_s.shape)
         else:
@@ -358,6 +358,8 @@ def _row_searchsorted(sorted_rows: np.ndarray, values: np.ndarray,
     """Per row, the first index i with ``sorted_rows[s, i] + shift >= values[s, f]``
     (n_steps if none): one searchsorted call when the rows are one shared row (a
     broadcast), else one per sender, each vectorized over its frames."""
+    if sorted_rows.shape[0] == 0:
+        return np.zeros(values.shape, dtype=np.int64)
     if sorted_rows.strides[0] == 0 or sorted_rows.shape[0] == 1:
         return np.searchsorted(sorted_rows[0] + shift, values.ravel(),
                                side="left").reshape(values.shape)

@@ -402,3 +402,17 @@ def test_received_from_senders_pads_with_nan():
     out = reconstruct(rec, [0.0, 0.1], "zoh")
     np.testing.assert_array_equal(out.values[0, :, X], [1.0, 2.0])
     assert np.isnan(out.values[1]).all()
+
+
+@pytest.mark.parametrize("mode", ["online", "offline"])
+@pytest.mark.parametrize("name", NAMES)
+def test_empty_grid_no_senders_and_per_sender_grids(name, mode):
+    t = np.round(np.arange(5) * 0.1, 10)
+    values = quantise(ctra_truth(t))
+    rec = Received(np.stack([t, t]), np.stack([t, t]), np.stack([values, values]))
+    assert reconstruct(rec, np.zeros(0), name, mode=mode).values.shape == (2, 0, N_SIG)
+    none = Received(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3, N_SIG)))
+    assert reconstruct(none, t, name, mode=mode).values.shape == (0, t.size, N_SIG)
+    own = reconstruct(rec, np.stack([t, t + 0.3]), name, mode=mode)
+    np.testing.assert_array_equal(own.values[0], values)
+    np.testing.assert_allclose(own.age_s[1], [0.0, 0.0, 0.1, 0.2, 0.3], atol=1e-9)
