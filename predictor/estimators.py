@@ -25,8 +25,11 @@ Estimators (:data:`ESTIMATORS`):
   between the available values either side of ``t`` (extrapolated after the last one).
 * ``kalman`` (:class:`predictor.kalman.Kalman`): a CTRA extended Kalman filter.
 
-All are vectorized over senders: the bookkeeping and zoh / linear are whole-array gathers;
-the Kalman filter loops over frame ranks, each step vectorized over senders.
+All are vectorized over senders: the bookkeeping and zoh / linear are whole-array gathers
+(row gathers, plus a sparse fix-up where frames lack signals); the Python loops left are
+one ``searchsorted`` per sender when the senders' grids or cutoffs differ, and the Kalman
+filter's loop over frame ranks, each step vectorized over senders. ``bench/estimators.py``
+measures them (1,000 senders x 600 s).
 """
 
 from __future__ import annotations
