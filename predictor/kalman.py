@@ -212,16 +212,16 @@ class Kalman(Estimator):
             dt = np.where(step, g - g_last, 0.0)
             # Predict (rows not stepping have dt = 0: F = I, Q = 0). F = I + sparse entries.
             x_new, jac = predict_with_jacobian(x, dt)
-            fp = p.copy()
-            fp[0] += jac[0] * p[2] + jac[1] * p[3] + jac[2] * p[4] + jac[3] * p[5]
-            fp[1] += jac[4] * p[2] + jac[5] * p[3] + jac[6] * p[4] + jac[7] * p[5]
-            fp[2] += jac[8] * p[4]
-            fp[3] += jac[9] * p[5]
-            p = fp.copy()
-            p[:, 0] += jac[0] * fp[:, 2] + jac[1] * fp[:, 3] + jac[2] * fp[:, 4] + jac[3] * fp[:, 5]
-            p[:, 1] += jac[4] * fp[:, 2] + jac[5] * fp[:, 3] + jac[6] * fp[:, 4] + jac[7] * fp[:, 5]
-            p[:, 2] += jac[8] * fp[:, 4]
-            p[:, 3] += jac[9] * fp[:, 5]
+            # In place, rows then columns: rows / columns 0 and 1 read 2..5 before those
+            # change, 2 and 3 read only 4 and 5, which never change.
+            p[0] += jac[0] * p[2] + jac[1] * p[3] + jac[2] * p[4] + jac[3] * p[5]
+            p[1] += jac[4] * p[2] + jac[5] * p[3] + jac[6] * p[4] + jac[7] * p[5]
+            p[2] += jac[8] * p[4]
+            p[3] += jac[9] * p[5]
+            p[:, 0] += jac[0] * p[:, 2] + jac[1] * p[:, 3] + jac[2] * p[:, 4] + jac[3] * p[:, 5]
+            p[:, 1] += jac[4] * p[:, 2] + jac[5] * p[:, 3] + jac[6] * p[:, 4] + jac[7] * p[:, 5]
+            p[:, 2] += jac[8] * p[:, 4]
+            p[:, 3] += jac[9] * p[:, 5]
             _add_process_noise(p, x, dt, qa, qw, qp)
             x = x_new
             if smooth:
@@ -232,16 +232,17 @@ class Kalman(Estimator):
             # Update, one measured component at a time.
             r[0] = r[1] = pos_var[k]
             use = have & step
+            every = use.all()
             for i in range(6):
                 mi = use[i]
-                if not mi.any():
+                if not every and not mi.any():
                     continue
                 col = p[:, i]
                 innov = z[i] - x[i]
                 if i == 2:
                     innov = np.mod(innov + math.pi, 2 * math.pi) - math.pi
                 inv = 1.0 / (col[i] + r[i])
-                if not mi.all():
+                if not every and not mi.all():
                     inv = np.where(mi, inv, 0.0)
                     innov = np.where(mi, innov, 0.0)
                 gain = col * inv
@@ -300,6 +301,11 @@ def _aux_dt(gen: np.ndarray, k: int) -> np.ndarray:
     return np.nan_to_num(gen[k] - gen[k - 1])
 
 
+# Position-to-state process-noise entries (position row, state column) in _add_process_noise.
+_CROSS_POS = np.array([0, 1, 0, 1, 0, 1, 0, 1])
+_CROSS_COMP = np.array([3, 3, 5, 5, 2, 2, 4, 4])
+
+
 def _add_process_noise(p: np.ndarray, x: np.ndarray, dt: np.ndarray, qa: float, qw: float,
                        qp: float) -> None:
     """Add, in place, the process noise over (S,) steps [s] to covariances (6, 6, S) of
@@ -322,11 +328,10 @@ def _add_process_noise(p: np.ndarray, x: np.ndarray, dt: np.ndarray, qa: float, 
     e = app * ue * un + cll * ne * nn
     p[0, 1] += e
     p[1, 0] += e
-    for (pos, comp), value in (((0, 3), ue * apv), ((1, 3), un * apv), ((0, 5), ue * apa),
-                               ((1, 5), un * apa), ((0, 2), ne * clt), ((1, 2), nn * clt),
-                               ((0, 4), ne * clw), ((1, 4), nn * clw)):
-        p[pos, comp] += value
-        p[comp, pos] += value
+    cross = np.stack([ue * apv, un * apv, ue * apa, un * apa, ne * clt, nn * clt,
+                      ne * clw, nn * clw])
+    p[_CROSS_POS, _CROSS_COMP] += cross
+    p[_CROSS_COMP, _CROSS_POS] += cross
     p[3, 3] += qa * t3 / 3
     e = qa * t2 / 2
     p[3, 5] += e
