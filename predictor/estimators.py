@@ -25,8 +25,11 @@ Estimators (:data:`ESTIMATORS`):
   between the available values either side of ``t`` (extrapolated after the last one).
 * ``kalman`` (:class:`predictor.kalman.Kalman`): a CTRA extended Kalman filter.
 
-All are vectorized over senders: the bookkeeping and zoh / linear are whole-array gathers;
-the Kalman filter loops over frame ranks, each step vectorized over senders.
+All are vectorized over senders: the bookkeeping and zoh / linear are whole-array gathers
+(row gathers, plus a sparse fix-up where frames lack signals); the Python loops left are
+one ``searchsorted`` per sender when the senders' grids or cutoffs differ, and the Kalman
+filter's loop over frame ranks, each step vectorized over senders. ``bench/estimators.py``
+measures them (1,000 senders x 600 s).
 """
 
 from __future__ import annotations
@@ -95,12 +98,13 @@ def _line(anchor, g_anchor, other, g_other, t):
     (g_anchor, anchor) and (g_other, other), computed from the anchor (so it is exact at
     the anchor's time); the anchor's value where ``other`` is NaN. Arrays broadcast to
     (n_senders, n_steps, n_signals); heading wraps."""
-    diff = other - anchor
-    diff[..., _HEADING] = _wrap180(diff[..., _HEADING])
+    out = other - anchor                  # in place from here: one big array
+    out[..., _HEADING] = _wrap180(out[..., _HEADING])
     with np.errstate(invalid="ignore", divide="ignore"):
-        out = anchor + diff / (g_other - g_anchor) * (t - g_anchor)
-    out = np.where(np.isnan(other), anchor, out)
-    out[..., _HEADING] = np.mod(out[..., _HEADING], 360.0)
+        out /= g_other - g_anchor
+        out *= t - g_anchor
+    out += anchor
+    np.copyto(out, anchor, where=np.isnan(other))
     return out
 
 
@@ -206,6 +210,7 @@ def reconstruct(received: Received, grid_s, estimator: str | Estimator = "zoh", 
         raise ConfigError("cutoff_s applies to mode='online' only (offline uses every frame)")
     frames = prepare(received, grid, cutoff, mode)
     values = est.estimate(frames)
+    values[:, :, _HEADING] = np.mod(values[:, :, _HEADING], 360.0)
     return Reconstruction(np.array(grid), values, frames.age_s())
 
 

@@ -18,24 +18,30 @@ Noise. Measurement variances are the J2735 quantisation, LSB^2 / 12 (position 1e
 ~ 1.1 cm, speed 0.02 m/s, heading 0.0125 deg, yaw rate 0.01 deg/s, steering 1.5 deg,
 acceleration 0.01 m/s^2), plus, for position, the square of the BSM's own 1-sigma
 accuracy (``Received.pos_sigma_m``, its semi-major axis), or of ``pos_sigma_m`` where a
-frame does not give it. The default 1.5 m is the open-sky 1-sigma horizontal error of the
-single-frequency, non-RTK automotive GNSS receivers typical of DSRC on-board units (their
-data sheets quote 1.5 to 2.5 m CEP); a smaller value trusts raw positions more.
+frame does not give it. The default 1.5 m is a judgement, not a measurement: a typical
+open-sky 1-sigma horizontal error of a single-frequency, non-RTK GNSS receiver such as
+DSRC on-board units carry (J2735's semi-major axis is a 1-sigma figure). Use a smaller
+value for RTK-grade or smoothed positions (NGSIM's are smoothed video tracks).
 
 Initialisation and outputs. A sender's filter starts at its first used frame with a
 position (measured components taken as they are, the others from wide priors), so the
 CTRA signals are NaN before that. A grid value is the filter's state at the newest used
 frame predicted to the grid time (online), or the smoothed state (offline, a
 Rauch-Tung-Striebel pass over the frames; aux signals smoothed likewise) predicted the same
-way. A signal is NaN until first heard; at age 0 (a frame's gen time on the grid point)
-the frame's own values are returned as received, so the estimator only fills gaps.
+way (offline keeps every frame's covariance: about 3 x 36 floats per sender and frame).
+A signal is NaN until first heard; at age 0 (a frame's gen time on the grid point) the
+frame's own values are returned as received, so the estimator only fills gaps (a signal
+the frame lacks comes from the filter).
 
 Implementation. Own vectorized numpy rather than filterpy: filterpy (unmaintained) keeps
-one filter object per sender and steps them in Python, about a thousand times slower than
-the target of 1e6 grid samples per second. Here the loop runs over frame *ranks* (the k-th
-used frame of every sender at once), each step a handful of array operations on (n_senders,
-6, 6) stacks, and the grid values come from one vectorized CTRA prediction of all
-(n_senders, n_steps) points.
+one filter object per sender and steps it from Python, so the benchmark's 4.4 million
+frames would each cost a Python-level predict and update with small-matrix calls (an
+estimate of minutes, against the target of seconds). Here the loop runs over frame
+*ranks* (the k-th used frame of every sender at once) in a components-first layout
+(state (6, n_senders), covariance (6, 6, n_senders)), so each of its ~150 array operations
+per rank runs on contiguous rows of n_senders values, and F P F^T uses the Jacobian's
+sparsity; the grid values come from one vectorized CTRA prediction of every grid point
+that falls between frames.
 """
 
 from __future__ import annotations
@@ -69,17 +75,6 @@ _PRIOR_SD = np.array([10.0, 10.0, math.pi, 15.0, math.radians(20.0), 3.0])
 _AUX = ("steering_wheel_deg", "accel_lat_mps2")
 _AUX_IDX = [INDEX[n] for n in _AUX]
 _HEADING = INDEX["heading_deg"]
-
-# Upper-triangle entries of the process-noise matrix, state order (x, y, theta, v,
-# omega, a), as :func:`_process_noise` returns them; _Q_ROWS / _Q_COLS / _Q_PICK add the
-# mirrored lower-triangle entries.
-_Q_UPPER_ROWS = np.array([0, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 3, 3, 5, 2, 2, 4])
-_Q_UPPER_COLS = np.array([0, 1, 1, 3, 3, 5, 5, 2, 2, 4, 4, 3, 5, 5, 2, 4, 4])
-_OFF = np.nonzero(_Q_UPPER_ROWS != _Q_UPPER_COLS)[0]
-_Q_ROWS = np.concatenate([_Q_UPPER_ROWS, _Q_UPPER_COLS[_OFF]])
-_Q_COLS = np.concatenate([_Q_UPPER_COLS, _Q_UPPER_ROWS[_OFF]])
-_Q_PICK = np.concatenate([np.arange(_Q_UPPER_ROWS.size), _OFF])
-
 
 class Kalman(Estimator):
     """CTRA extended Kalman filter (see the module docstring).
@@ -119,45 +114,54 @@ class Kalman(Estimator):
     def estimate(self, frames: Frames) -> np.ndarray:
         n_senders, n_steps = frames.shape
         n_used = frames.gen_s.shape[1]
+        out = np.full((n_senders, n_steps, len(SIGNALS)), np.nan)
         if n_used == 0:
-            return np.full((n_senders, n_steps, len(SIGNALS)), np.nan)
-        per_frame = self._filter(frames, smooth=frames.mode == "offline")   # (K, S, 8)
-        flat = per_frame.reshape(n_used * n_senders, len(SIGNALS))
-        rows = np.clip(frames.last, 0, n_used - 1) * n_senders + np.arange(n_senders)[:, None]
-        out = flat[rows]                                   # state at the newest frame
-        age = frames.age_s()
-        gap = (frames.last >= 0) & (age > TIME_EPS_S)
-        if gap.any():
-            block = out[gap]
-            state = block[:, _CORE_IDX] * _CORE_SCALE
+            return out
+        post, heard = self._filter(frames, smooth=frames.mode == "offline")
+        last = np.maximum(frames.last, 0)
+        senders = np.arange(n_senders)[:, None]
+        rows = (last * n_senders + senders).ravel()           # into the (K * S) tables
+        own_rows = (senders * n_used + last).ravel()          # into frames.values
+        age = frames.age_s().ravel()
+        known = (frames.last >= 0).ravel()
+        at_frame = known & (np.abs(age) <= TIME_EPS_S)
+        flat = out.reshape(n_senders * n_steps, len(SIGNALS))
+        # At a frame's own time: its values as received; what it lacks from the filter.
+        index = np.flatnonzero(at_frame)
+        block = np.take(frames.values.reshape(-1, len(SIGNALS)), own_rows[index], axis=0)
+        lacks = np.isnan(block)
+        if lacks.any():
+            which = np.nonzero(lacks)
+            picked = rows[index[which[0]]]
+            block[which] = np.where(heard[picked, which[1]], post[picked, which[1]], np.nan)
+        flat[index] = block
+        # Between frames: the filter's state predicted to the grid time.
+        index = np.flatnonzero(known & ~at_frame)
+        if index.size:
+            picked = rows[index]
+            block = np.take(post, picked, axis=0)
             with np.errstate(invalid="ignore"):
-                moved = predict_mean(state, age[gap]) / _CORE_SCALE
-            moved[:, 2] = np.mod(moved[:, 2], 360.0)
-            block[:, _CORE_IDX] = moved
-            out[gap] = block
-        # Received values stand as received at age 0; NaN until a signal is first heard.
-        held, _, fixed = frames.hold(frames.last)
-        own = np.isfinite(held)
-        if fixed is not None:
-            own[fixed[0], fixed[1], fixed[2]] = False
-        own &= (np.abs(age) <= TIME_EPS_S)[:, :, None]
-        np.copyto(out, held, where=own)
-        np.copyto(out, held, where=np.isnan(held))
+                block[:, _CORE_IDX] = predict_mean(block[:, _CORE_IDX] * _CORE_SCALE,
+                                                   age[index]) * _INV_SCALE
+            block[~np.take(heard, picked, axis=0)] = np.nan
+            flat[index] = block
         return out
 
     def _filter(self, frames: Frames, smooth: bool):
-        """Posterior (or, with ``smooth``, smoothed) signals at every used frame, frame-major
-        (n_used, n_senders, len(SIGNALS)) in signal units (heading in [0, 360)); NaN
-        before the filter (or the aux signal) starts.
+        """Run the filters over every sender's used frames, frame rank by frame rank.
+
+        Returns two frame-major tables of (n_used * n_senders, len(SIGNALS)) rows (row
+        k * n_senders + s is sender s's k-th used frame): ``post`` the posterior (or, with
+        ``smooth``, smoothed) state in signal units, NaN before the filter starts, and
+        ``heard`` (bool) whether each signal has been heard by then.
 
         Components-first layout inside: state (6, S), covariance (6, 6, S), so each
         operation runs on contiguous rows of n_senders values.
         """
         n_senders, n_used = frames.gen_s.shape
+        n_sig = len(SIGNALS)
         gen = np.ascontiguousarray(frames.gen_s.T)                           # (K, S)
-        z_all = np.ascontiguousarray(
-            frames.values[:, :, _CORE_IDX].transpose(1, 2, 0)) * _CORE_SCALE[:, None]
-        za_all = np.ascontiguousarray(frames.values[:, :, _AUX_IDX].transpose(1, 2, 0))
+        vals = frames.values                                                 # (S, K, 8)
         sigma = frames.pos_sigma_m.T
         sigma = np.where(np.isfinite(sigma), sigma, self.pos_sigma_m)
         lsb_var = np.array([LSB[n] ** 2 / 12.0 for n in _CORE]) * _CORE_SCALE ** 2
@@ -168,6 +172,8 @@ class Kalman(Estimator):
         qp = self.q_pos_mps ** 2
         q_aux = (np.array([self.q_steer_dps, self.q_lat_mps3]) ** 2)[:, None]
         prior_var = (_PRIOR_SD ** 2)[:, None]
+        scale = _CORE_SCALE[:, None]
+        inv_scale = _INV_SCALE[:, None]
 
         x = np.zeros((6, n_senders))
         p = np.zeros((6, 6, n_senders))
@@ -176,7 +182,10 @@ class Kalman(Estimator):
         xa = np.zeros((2, n_senders))
         pa = np.zeros((2, n_senders))
         started_a = np.zeros((2, n_senders), bool)
-        per_frame = np.empty((n_used, n_senders, len(SIGNALS)))
+        heard = np.zeros((n_sig, n_senders), bool)
+        post_t = np.empty((n_used, n_senders, n_sig))
+        heard_t = np.empty((n_used, n_senders, n_sig), bool)
+        row = np.empty((n_sig, n_senders))
         if smooth:
             post = np.full((n_used, 6, n_senders), np.nan)
             post_a = np.full((n_used, 2, n_senders), np.nan)
@@ -194,24 +203,26 @@ class Kalman(Estimator):
         eye = np.eye(6)[:, :, None]
         for k in range(n_used):
             g = gen[k]
-            z = z_all[k]
+            v_k = np.ascontiguousarray(vals[:, k].T)                            # (8, S)
+            z = v_k[_CORE_IDX] * scale
             present = np.isfinite(g)
-            have = np.isfinite(z) & present
+            have8 = np.isfinite(v_k) & present
+            have = have8[_CORE_IDX]
             step = started & present
             dt = np.where(step, g - g_last, 0.0)
             # Predict (rows not stepping have dt = 0: F = I, Q = 0). F = I + sparse entries.
             x_new, jac = predict_with_jacobian(x, dt)
-            fp = p.copy()
-            fp[0] += jac[0] * p[2] + jac[1] * p[3] + jac[2] * p[4] + jac[3] * p[5]
-            fp[1] += jac[4] * p[2] + jac[5] * p[3] + jac[6] * p[4] + jac[7] * p[5]
-            fp[2] += jac[8] * p[4]
-            fp[3] += jac[9] * p[5]
-            p = fp.copy()
-            p[:, 0] += jac[0] * fp[:, 2] + jac[1] * fp[:, 3] + jac[2] * fp[:, 4] + jac[3] * fp[:, 5]
-            p[:, 1] += jac[4] * fp[:, 2] + jac[5] * fp[:, 3] + jac[6] * fp[:, 4] + jac[7] * fp[:, 5]
-            p[:, 2] += jac[8] * fp[:, 4]
-            p[:, 3] += jac[9] * fp[:, 5]
-            p[_Q_ROWS, _Q_COLS] += _process_noise(x, dt, qa, qw, qp)[_Q_PICK]
+            # In place, rows then columns: rows / columns 0 and 1 read 2..5 before those
+            # change, 2 and 3 read only 4 and 5, which never change.
+            p[0] += jac[0] * p[2] + jac[1] * p[3] + jac[2] * p[4] + jac[3] * p[5]
+            p[1] += jac[4] * p[2] + jac[5] * p[3] + jac[6] * p[4] + jac[7] * p[5]
+            p[2] += jac[8] * p[4]
+            p[3] += jac[9] * p[5]
+            p[:, 0] += jac[0] * p[:, 2] + jac[1] * p[:, 3] + jac[2] * p[:, 4] + jac[3] * p[:, 5]
+            p[:, 1] += jac[4] * p[:, 2] + jac[5] * p[:, 3] + jac[6] * p[:, 4] + jac[7] * p[:, 5]
+            p[:, 2] += jac[8] * p[:, 4]
+            p[:, 3] += jac[9] * p[:, 5]
+            _add_process_noise(p, x, dt, qa, qw, qp)
             x = x_new
             if smooth:
                 keep_prior[k] = x
@@ -221,17 +232,21 @@ class Kalman(Estimator):
             # Update, one measured component at a time.
             r[0] = r[1] = pos_var[k]
             use = have & step
+            every = use.all()
             for i in range(6):
                 mi = use[i]
-                if not mi.any():
+                if not every and not mi.any():
                     continue
                 col = p[:, i]
                 innov = z[i] - x[i]
                 if i == 2:
                     innov = np.mod(innov + math.pi, 2 * math.pi) - math.pi
-                inv = np.where(mi, 1.0 / (col[i] + r[i]), 0.0)
+                inv = 1.0 / (col[i] + r[i])
+                if not every and not mi.all():
+                    inv = np.where(mi, inv, 0.0)
+                    innov = np.where(mi, innov, 0.0)
                 gain = col * inv
-                x += gain * np.where(mi, innov, 0.0)
+                x += gain * innov
                 np.multiply(gain[:, None, :], p[i][None, :, :], out=tmp)
                 p -= tmp
             x[2] = np.mod(x[2] + math.pi, 2 * math.pi) - math.pi
@@ -243,15 +258,9 @@ class Kalman(Estimator):
                 p[:, :, start] = eye * np.where(hv, r[:, start], prior_var)[None, :, :]
                 started |= start
             g_last = np.where(step | start, g, g_last)
-            core_k = np.where(started, x, np.nan)
-            if smooth:
-                post[k] = core_k
-            core_k = core_k * _INV_SCALE[:, None]
-            core_k[2] = np.mod(core_k[2], 360.0)
-            per_frame[k][:, _CORE_IDX] = core_k.T
             # Aux random walks: predict from the previous used frame, update if measured.
-            za = za_all[k]
-            have_a = np.isfinite(za) & present
+            have_a = have8[_AUX_IDX]
+            za = v_k[_AUX_IDX]
             step_a = started_a & present
             pa = pa + q_aux * np.where(step_a, _aux_dt(gen, k), 0.0)
             if smooth:
@@ -265,19 +274,24 @@ class Kalman(Estimator):
             xa = np.where(new_a, za, xa)
             pa = np.where(new_a, aux_var, pa)
             started_a |= new_a
-            aux_k = np.where(started_a, xa, np.nan)
-            per_frame[k][:, _AUX_IDX] = aux_k.T
+            # The tables.
+            heard |= have8
+            row[_CORE_IDX] = np.where(started, x * inv_scale, np.nan)
+            row[_AUX_IDX] = np.where(started_a, xa, np.nan)
+            post_t[k] = row.T
+            heard_t[k] = heard.T
             if smooth:
-                post_a[k] = aux_k
+                post[k] = np.where(started, x, np.nan)
+                post_a[k] = row[_AUX_IDX]
                 keep_p[k] = p
                 keep_pa[k] = pa
         if smooth:
             post, post_a = _rts(post, keep_p, keep_prior, keep_pp, keep_j, stepped,
                                 post_a, keep_pa, keep_ppa, stepped_a)
-            per_frame[:, :, _CORE_IDX] = post.transpose(0, 2, 1) * _INV_SCALE
-            per_frame[:, :, _HEADING] = np.mod(per_frame[:, :, _HEADING], 360.0)
-            per_frame[:, :, _AUX_IDX] = post_a.transpose(0, 2, 1)
-        return per_frame
+            post_t[:, :, _CORE_IDX] = post.transpose(0, 2, 1) * _INV_SCALE
+            post_t[:, :, _AUX_IDX] = post_a.transpose(0, 2, 1)
+        shape = (n_used * n_senders, n_sig)
+        return post_t.reshape(shape), heard_t.reshape(shape)
 
 
 def _aux_dt(gen: np.ndarray, k: int) -> np.ndarray:
@@ -287,12 +301,16 @@ def _aux_dt(gen: np.ndarray, k: int) -> np.ndarray:
     return np.nan_to_num(gen[k] - gen[k - 1])
 
 
-def _process_noise(x: np.ndarray, dt: np.ndarray, qa: float, qw: float,
-                   qp: float) -> np.ndarray:
-    """(17, S) process-noise entries (rows :data:`_Q_UPPER_ROWS`, cols
-    :data:`_Q_UPPER_COLS`) over (S,) steps [s] for states (6, S): the jerk chain along the
-    heading, the yaw-acceleration chain across it (scaled by speed) and a position random
-    walk (PSD ``qp``)."""
+# Position-to-state process-noise entries (position row, state column) in _add_process_noise.
+_CROSS_POS = np.array([0, 1, 0, 1, 0, 1, 0, 1])
+_CROSS_COMP = np.array([3, 3, 5, 5, 2, 2, 4, 4])
+
+
+def _add_process_noise(p: np.ndarray, x: np.ndarray, dt: np.ndarray, qa: float, qw: float,
+                       qp: float) -> None:
+    """Add, in place, the process noise over (S,) steps [s] to covariances (6, 6, S) of
+    states (6, S): the jerk chain (PSD ``qa``) along the heading, the yaw-acceleration
+    chain (PSD ``qw``) across it (scaled by speed) and a position random walk (``qp``)."""
     th, v = x[2], np.abs(x[3])
     ue, un = np.sin(th), np.cos(th)     # along-track unit vector (east, north)
     ne, nn = un, -ue                     # d(velocity direction) / d(theta)
@@ -302,14 +320,28 @@ def _process_noise(x: np.ndarray, dt: np.ndarray, qa: float, qw: float,
     t4 = t3 * t1
     t5 = t4 * t1
     app, apv, apa = qa * t5 / 20, qa * t4 / 8, qa * t3 / 6
-    cll, clt, clw = qw * v * v * t5 / 20, qw * v * t4 / 8, qw * v * t3 / 6
-    return np.stack([
-        app * ue * ue + cll * ne * ne + qp * t1, app * ue * un + cll * ne * nn,
-        app * un * un + cll * nn * nn + qp * t1,
-        ue * apv, un * apv, ue * apa, un * apa,
-        ne * clt, nn * clt, ne * clw, nn * clw,
-        qa * t3 / 3, qa * t2 / 2, qa * t1,
-        qw * t3 / 3, qw * t2 / 2, qw * t1])
+    qwv = qw * v
+    cll, clt, clw = qwv * v * t5 / 20, qwv * t4 / 8, qwv * t3 / 6
+    walk = qp * t1
+    p[0, 0] += app * ue * ue + cll * ne * ne + walk
+    p[1, 1] += app * un * un + cll * nn * nn + walk
+    e = app * ue * un + cll * ne * nn
+    p[0, 1] += e
+    p[1, 0] += e
+    cross = np.stack([ue * apv, un * apv, ue * apa, un * apa, ne * clt, nn * clt,
+                      ne * clw, nn * clw])
+    p[_CROSS_POS, _CROSS_COMP] += cross
+    p[_CROSS_COMP, _CROSS_POS] += cross
+    p[3, 3] += qa * t3 / 3
+    e = qa * t2 / 2
+    p[3, 5] += e
+    p[5, 3] += e
+    p[5, 5] += qa * t1
+    p[2, 2] += qw * t3 / 3
+    e = qw * t2 / 2
+    p[2, 4] += e
+    p[4, 2] += e
+    p[4, 4] += qw * t1
 
 
 def _rts(post, keep_p, keep_prior, keep_pp, keep_j, stepped, post_a, keep_pa, keep_ppa,

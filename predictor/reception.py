@@ -30,14 +30,13 @@ from functools import cached_property
 import numpy as np
 
 from .errors import InputError
-from .signals import INDEX, SIGNALS
+from .signals import SIGNALS
 
 __all__ = ["Received", "Reconstruction", "Frames", "prepare", "TIME_EPS_S"]
 
 TIME_EPS_S = 1e-9
 """Tolerance [s] of "gen time at or before the grid time" and of "age 0"."""
 
-_HEADING = INDEX["heading_deg"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,8 +156,10 @@ class Frames:
         Gen times of the accepted frames [s], strictly increasing per sender; NaN after
         ``count``.
     values : (n_senders, n_used, len(SIGNALS)) float64
-        Their values (heading wrapped to [0, 360)); NaN = unavailable; rows at or after
-        ``count`` are padding, whatever they hold (read them through :meth:`take`).
+        Their values as received (heading in any range: estimators take differences
+        modulo 360 and :func:`predictor.estimators.reconstruct` wraps the output); NaN =
+        unavailable; rows at or after ``count`` are padding, whatever they hold (read
+        them through :meth:`take`).
     pos_sigma_m : (n_senders, n_used) float64
         Their 1-sigma position accuracy [m]; NaN = unknown.
     count : (n_senders,) int64
@@ -193,8 +194,9 @@ class Frames:
             fill = -1 if per_frame.dtype.kind in "iu" else np.nan
             return np.full(rows.shape + tail, fill, dtype=per_frame.dtype)
         flat = per_frame.reshape((n_senders * n_used,) + tail)
-        index = np.arange(n_senders)[:, None] * n_used + np.clip(rows, 0, n_used - 1)
-        out = flat[index]
+        index = np.minimum(np.maximum(rows, 0), n_used - 1)
+        index += np.arange(0, n_senders * n_used, n_used)[:, None]
+        out = np.take(flat, index.ravel(), axis=0).reshape(rows.shape + tail)
         if not inside.all():
             out[~inside] = -1 if per_frame.dtype.kind in "iu" else np.nan
         return out
@@ -280,7 +282,7 @@ def prepare(received: Received, grid_s: np.ndarray, cutoff_s: np.ndarray | None,
     padding = np.isnan(gen) | np.isnan(rx)
     step_gen = _row_searchsorted(grid_s, np.where(padding, np.inf, gen), TIME_EPS_S)
     if mode == "online":
-        if cutoff_s.strides[0] == 0:      # one row shared by every sender
+        if cutoff_s.strides[0] == 0 and n_senders:      # one row shared by every sender
             cut = np.broadcast_to(np.minimum.accumulate(cutoff_s[0, ::-1])[::-1],
                                   cutoff_s.shape)
         else:
@@ -316,10 +318,6 @@ def prepare(received: Received, grid_s: np.ndarray, cutoff_s: np.ndarray | None,
         # Every used frame sits where it is: views, no gathers.
         gen_used = np.where(valid, gen[:, :n_used], np.nan)
         values = received.values[:, :n_used]
-        heading = values[:, :, _HEADING]
-        if ((heading < 0) | (heading >= 360)).any():
-            values = values.copy()
-            values[:, :, _HEADING] = np.mod(heading, 360.0)
         sigma = (np.full(gen_used.shape, np.nan) if received.pos_sigma_m is None else
                  np.where(valid, received.pos_sigma_m[:, :n_used], np.nan))
         step_used = np.where(valid, step[:, :n_used], n_steps)
@@ -331,7 +329,6 @@ def prepare(received: Received, grid_s: np.ndarray, cutoff_s: np.ndarray | None,
         gen_used = np.where(valid, np.take_along_axis(gen, pick, axis=1), np.nan)
         values = np.take_along_axis(received.values, pick[:, :, None], axis=1)
         values = np.where(valid[:, :, None], values, np.nan)
-        values[:, :, _HEADING] = np.mod(values[:, :, _HEADING], 360.0)
         if received.pos_sigma_m is None:
             sigma = np.full(gen_used.shape, np.nan)
         else:
@@ -361,6 +358,8 @@ def _row_searchsorted(sorted_rows: np.ndarray, values: np.ndarray,
     """Per row, the first index i with ``sorted_rows[s, i] + shift >= values[s, f]``
     (n_steps if none): one searchsorted call when the rows are one shared row (a
     broadcast), else one per sender, each vectorized over its frames."""
+    if sorted_rows.shape[0] == 0:
+        return np.zeros(values.shape, dtype=np.int64)
     if sorted_rows.strides[0] == 0 or sorted_rows.shape[0] == 1:
         return np.searchsorted(sorted_rows[0] + shift, values.ravel(),
                                side="left").reshape(values.shape)

@@ -376,3 +376,43 @@ def test_online_outputs_never_depend_on_frames_received_later(case, tau, name, p
     before = cutoff <= tau
     np.testing.assert_array_equal(a.values[:, before], b.values[:, before])
     np.testing.assert_array_equal(a.age_s[:, before], b.age_s[:, before])
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_conformance_default_construction_params_and_pickling(name):
+    import pickle
+
+    cls = ESTIMATORS[name]
+    est = cls().validate()
+    assert est.name == name and repr(est).startswith(cls.__name__)
+    assert set(est.get_params()) == set(cls.param_names())
+    clone = pickle.loads(pickle.dumps(est))
+    assert clone.get_params() == est.get_params()
+    t, truth, keep, rec = lossy_ctra(seed=6, seconds=3.0, noise_m=0.5)
+    np.testing.assert_array_equal(reconstruct(rec, t, clone).values,
+                                  reconstruct(rec, t, est).values)
+
+
+def test_received_from_senders_pads_with_nan():
+    rows = signal_rows(x_m=[1.0, 2.0])
+    rec = Received.from_senders([[0.0, 0.1], []], [[0.0, 0.1], []], [rows, np.zeros((0, N_SIG))],
+                                pos_sigma_m=[[1.0, 2.0], []])
+    assert rec.gen_time_s.shape == (2, 2) and np.isnan(rec.gen_time_s[1]).all()
+    assert rec.values.shape == (2, 2, N_SIG) and rec.pos_sigma_m[0, 1] == 2.0
+    out = reconstruct(rec, [0.0, 0.1], "zoh")
+    np.testing.assert_array_equal(out.values[0, :, X], [1.0, 2.0])
+    assert np.isnan(out.values[1]).all()
+
+
+@pytest.mark.parametrize("mode", ["online", "offline"])
+@pytest.mark.parametrize("name", NAMES)
+def test_empty_grid_no_senders_and_per_sender_grids(name, mode):
+    t = np.round(np.arange(5) * 0.1, 10)
+    values = quantise(ctra_truth(t))
+    rec = Received(np.stack([t, t]), np.stack([t, t]), np.stack([values, values]))
+    assert reconstruct(rec, np.zeros(0), name, mode=mode).values.shape == (2, 0, N_SIG)
+    none = Received(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3, N_SIG)))
+    assert reconstruct(none, t, name, mode=mode).values.shape == (0, t.size, N_SIG)
+    own = reconstruct(rec, np.stack([t, t + 0.3]), name, mode=mode)
+    np.testing.assert_array_equal(own.values[0], values)
+    np.testing.assert_allclose(own.age_s[1], [0.0, 0.0, 0.1, 0.2, 0.3], atol=1e-9)
