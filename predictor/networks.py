@@ -1,0 +1,133 @@
+"""The torch networks: the paper's NAR, NARX and Elman RNN, and a GRU sequence model.
+
+All work on normalised, differenced features (float32 tensors). Parameters are set by
+:func:`init_parameters` from an explicit :class:`torch.Generator` (never the global seed).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+__all__ = ["NAR", "NARX", "ElmanRNN", "GRUNet", "init_parameters"]
+
+
+def init_parameters(module: nn.Module, generator: torch.Generator) -> nn.Module:
+    """Every weight matrix uniform in +-1/sqrt(fan_in) drawn from ``generator``, every bias
+    zero; returns ``module``."""
+    with torch.no_grad():
+        for _, p in sorted(module.named_parameters()):
+            if p.dim() >= 2:
+                bound = 1.0 / math.sqrt(p.shape[1])
+                p.copy_(torch.rand(p.shape, generator=generator, dtype=p.dtype) * 2 * bound
+                        - bound)
+            else:
+                p.zero_()
+    return module
+
+
+class NAR(nn.Module):
+    """A nonlinear autoregressive network: a ``delay``-step delay line, ``hidden`` tanh
+    units, one output (the next value of the series).
+
+    ``forward(delay_line)``: (n, delay) -> (n,). :meth:`rollout` runs it in closed loop.
+    """
+
+    def __init__(self, delay: int = 15, hidden: int = 20):
+        super().__init__()
+        self.delay, self.hidden = delay, hidden
+        self.hidden_layer = nn.Linear(delay, hidden)
+        self.output_layer = nn.Linear(hidden, 1)
+
+    def forward(self, delay_line: torch.Tensor) -> torch.Tensor:
+        return self.output_layer(torch.tanh(self.hidden_layer(delay_line)))[..., 0]
+
+    def rollout(self, delay_line: torch.Tensor, steps: int) -> torch.Tensor:
+        """(n, delay) past values -> (n, steps) closed-loop predictions (each fed back)."""
+        line, out = delay_line, []
+        for _ in range(steps):
+            nxt = self(line)
+            out.append(nxt)
+            line = torch.cat([line[:, 1:], nxt[:, None]], dim=1)
+        return torch.stack(out, dim=1)
+
+
+class NARX(nn.Module):
+    """NAR with exogenous inputs: ``delay`` past outputs plus ``exog_delay`` samples of each
+    of ``n_exog`` exogenous series (ending at the predicted step), ``hidden`` tanh units.
+
+    ``forward(past, exog)``: (n, delay), (n, exog_delay, n_exog) -> (n,).
+    """
+
+    def __init__(self, n_exog: int, delay: int = 15, exog_delay: int = 15, hidden: int = 20):
+        super().__init__()
+        self.n_exog, self.delay, self.exog_delay, self.hidden = n_exog, delay, exog_delay, hidden
+        self.hidden_layer = nn.Linear(delay + exog_delay * n_exog, hidden)
+        self.output_layer = nn.Linear(hidden, 1)
+
+    def forward(self, past: torch.Tensor, exog: torch.Tensor) -> torch.Tensor:
+        x = torch.cat([past, exog.reshape(exog.shape[0], -1)], dim=1)
+        return self.output_layer(torch.tanh(self.hidden_layer(x)))[..., 0]
+
+    def rollout(self, past: torch.Tensor, exog: torch.Tensor, steps: int) -> torch.Tensor:
+        """Closed loop: ``past`` (n, delay); ``exog`` (n, exog_delay - 1 + steps, n_exog),
+        the exogenous series whose last ``steps`` samples are at the predicted steps.
+        Returns (n, steps)."""
+        line, out = past, []
+        for k in range(steps):
+            nxt = self(line, exog[:, k:k + self.exog_delay])
+            out.append(nxt)
+            line = torch.cat([line[:, 1:], nxt[:, None]], dim=1)
+        return torch.stack(out, dim=1)
+
+
+class ElmanRNN(nn.Module):
+    """An Elman network: ``hidden`` tanh units with recurrent context, a linear output,
+    run over a ``memory``-step sequence from a zero state.
+
+    ``forward(seq)``: (n, memory, n_in) -> (n,), the output after the last step.
+    Input column 0 is the previous value of the output series (fed back in closed loop).
+    """
+
+    def __init__(self, n_in: int, memory: int = 15, hidden: int = 20):
+        super().__init__()
+        self.n_in, self.memory, self.hidden = n_in, memory, hidden
+        self.rnn = nn.RNN(n_in, hidden, nonlinearity="tanh", batch_first=True)
+        self.output_layer = nn.Linear(hidden, 1)
+
+    def forward(self, seq: torch.Tensor) -> torch.Tensor:
+        _, h = self.rnn(seq)
+        return self.output_layer(h[0])[..., 0]
+
+    def rollout(self, past: torch.Tensor, exog: torch.Tensor, steps: int) -> torch.Tensor:
+        """Closed loop: ``past`` (n, memory) previous outputs; ``exog`` (n, memory - 1 +
+        steps, n_in - 1) the other inputs, the last ``steps`` at the predicted steps.
+        Returns (n, steps)."""
+        line, out = past, []
+        for k in range(steps):
+            seq = torch.cat([line[:, :, None], exog[:, k:k + self.memory]], dim=2)
+            nxt = self(seq)
+            out.append(nxt)
+            line = torch.cat([line[:, 1:], nxt[:, None]], dim=1)
+        return torch.stack(out, dim=1)
+
+
+class GRUNet(nn.Module):
+    """A GRU over the history features with a direct multi-step head and a linear skip
+    from the flattened history (so it starts from a ridge-like fit).
+
+    ``forward(seq)``: (n, steps, n_in) -> (n, n_out).
+    """
+
+    def __init__(self, n_in: int, steps: int, n_out: int, hidden: int = 64):
+        super().__init__()
+        self.n_in, self.steps, self.n_out, self.hidden = n_in, steps, n_out, hidden
+        self.gru = nn.GRU(n_in, hidden, batch_first=True)
+        self.head = nn.Sequential(nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, n_out))
+        self.skip = nn.Linear(n_in * steps, n_out)
+
+    def forward(self, seq: torch.Tensor) -> torch.Tensor:
+        _, h = self.gru(seq)
+        return self.head(h[0]) + self.skip(seq.reshape(seq.shape[0], -1))

@@ -1,0 +1,330 @@
+"""The paper's learned framework: one NAR network per vehicle parameter, a NARX network for
+the longitudinal and an Elman RNN for the lateral position (Mahjoub et al.).
+
+Everything runs in the host frame (x forward along the host heading, y to its left [m]).
+Per window the series of the five parameters and of the host-frame position are dead-band
+smoothed, differenced and normalised to [-1, 1] with training statistics (each step
+switchable, :class:`~predictor.preprocess.Preprocessing`). Then
+
+1. each NAR (15-step delay line, 20 tanh units, one output) predicts its parameter's next
+   difference, trained one step ahead and run in closed loop for ``HORIZON`` steps;
+2. the NARX network predicts the next longitudinal difference from the 15 past ones and
+   the NAR-predicted yaw rate, heading, speed and longitudinal acceleration;
+3. the Elman RNN (20 units, 15-step memory) predicts the next lateral difference from the
+   past lateral differences, steering wheel angle, yaw rate and heading;
+4. positions are rebuilt by adding the predicted differences to the last actual value.
+
+NARX and RNN are trained series-parallel (true exogenous series and past outputs) and run
+in closed loop on the NAR predictions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from .errors import ConfigError, InputError
+from .networks import NAR, NARX, ElmanRNN, init_parameters
+from .preprocess import Normalizer, Preprocessing, deadband, difference
+from .signals import HISTORY, HORIZON, INDEX
+from .training import TrainConfig, TrainResult, fit_module
+from .windows import Windows, from_host_frame
+
+__all__ = ["PaperPredictor", "NAR_SIGNALS", "NARX_EXOG", "RNN_EXOG", "COLUMNS"]
+
+NAR_SIGNALS = ("speed_mps", "heading_deg", "steering_wheel_deg", "yaw_rate_dps",
+               "accel_lon_mps2")
+"""The parameters with a NAR network each, in the order of the feature columns."""
+
+NARX_EXOG = ("yaw_rate_dps", "heading_deg", "speed_mps", "accel_lon_mps2")
+"""Exogenous inputs of the longitudinal NARX network."""
+
+RNN_EXOG = ("steering_wheel_deg", "yaw_rate_dps", "heading_deg")
+"""Inputs of the lateral RNN besides its own past."""
+
+COLUMNS = NAR_SIGNALS + ("x_host_m", "y_host_m")
+"""Feature columns: the five parameters, then the host-frame position [m]."""
+
+_COL = {name: i for i, name in enumerate(COLUMNS)}
+_X, _Y = _COL["x_host_m"], _COL["y_host_m"]
+_PERIOD = {"heading_deg": 360.0}
+DELAY = HISTORY - 1
+"""The delay line / memory length: 15 differences."""
+
+
+def raw_series(windows: Windows, with_future: bool) -> np.ndarray:
+    """The windows' raw feature series (n, T, len(COLUMNS)): the NAR signals and the host
+    frame position, T = HISTORY (+ HORIZON with the future)."""
+    idx = [INDEX[s] for s in NAR_SIGNALS]
+    hx, hy = windows.host_frame(windows.history[..., :2])
+    parts = [np.concatenate([windows.history[..., idx], np.stack([hx, hy], -1)], -1)]
+    if with_future:
+        if windows.future is None or windows.future_signals is None:
+            raise InputError("training windows need future and future_signals (truth)")
+        parts.append(np.concatenate([windows.future_signals[..., idx], windows.future_host()],
+                                    -1))
+    return np.concatenate(parts, axis=1)
+
+
+def features(series: np.ndarray, pre: Preprocessing) -> np.ndarray:
+    """(n, T, C) raw series -> (n, T - 1, C) model features before normalisation:
+    dead-band smoothed, differenced (or the values from the second sample on), NaN -> 0."""
+    s = np.array(series, dtype=float)
+    if pre.deadband:
+        for j, name in enumerate(COLUMNS):
+            if name in pre.deadbands:
+                s[:, :, j] = deadband(s[:, :, j], pre.deadbands[name], axis=1,
+                                      period=_PERIOD.get(name))
+    if pre.difference:
+        f = np.stack([difference(s[:, :, j], axis=1, period=_PERIOD.get(name))
+                      for j, name in enumerate(COLUMNS)], axis=-1)
+    else:
+        f = s[:, 1:]
+    return np.nan_to_num(f, nan=0.0, posinf=0.0, neginf=0.0)
+
+
+def _check_int(owner: str, name: str, value, low: int) -> None:
+    if not (isinstance(value, int) and not isinstance(value, bool) and value >= low):
+        raise ConfigError(f"The '{name}' parameter of {owner} must be an int in the range "
+                          f"[{low}, inf). Got {value!r} instead.")
+
+
+def one_step_samples(z: np.ndarray):
+    """(n, DELAY + HORIZON, C) normalised features -> for every target step t in
+    DELAY..DELAY+HORIZON-1 the delay lines ``past`` (N, DELAY, C) = z[t-DELAY:t] and the
+    inputs at the predicted steps ``now`` (N, DELAY, C) = z[t-DELAY+1:t+1] and the
+    target (N, C) = z[t]; N = n * HORIZON."""
+    win = np.lib.stride_tricks.sliding_window_view(z, DELAY + 1, axis=1)  # (n, H, C, D+1)
+    win = np.moveaxis(win, 2, 3).reshape(-1, DELAY + 1, z.shape[2])
+    return win[:, :DELAY], win[:, 1:], win[:, DELAY]
+
+
+class PaperPredictor:
+    """The paper's NAR / NARX / RNN framework (see the module docstring).
+
+    Parameters: ``hidden`` units (20), ``preprocessing`` (:class:`Preprocessing`, the
+    paper's by default), ``train`` (:class:`TrainConfig`), ``max_samples`` one-step samples
+    drawn for training (0 = all), ``seed`` for initialisation, subsampling and shuffling.
+
+    Learned state: ``nar_`` (one :class:`NAR` per :data:`NAR_SIGNALS`), ``narx_``,
+    ``rnn_``, ``normalizer_`` (statistics of the training features), ``history_``
+    (training results per network).
+    """
+
+    name = "paper"
+
+    def __init__(self, hidden: int = 20, preprocessing: Preprocessing | None = None,
+                 train: TrainConfig | None = None, max_samples: int = 200_000, seed: int = 0):
+        self.hidden = hidden
+        self.preprocessing = preprocessing
+        self.train = train
+        self.max_samples = max_samples
+        self.seed = seed
+
+    # -- configuration -------------------------------------------------------------------
+    def _pre(self) -> Preprocessing:
+        return Preprocessing() if self.preprocessing is None else self.preprocessing
+
+    def _train_config(self) -> TrainConfig:
+        return TrainConfig(lr=1e-2, max_epochs=60, patience=6, batch_size=4096) \
+            if self.train is None else self.train
+
+    def _validate(self) -> None:
+        _check_int("PaperPredictor", "hidden", self.hidden, 1)
+        _check_int("PaperPredictor", "max_samples", self.max_samples, 0)
+        _check_int("PaperPredictor", "seed", self.seed, 0)
+        if not isinstance(self._pre(), Preprocessing):
+            raise ConfigError(f"The 'preprocessing' parameter of PaperPredictor must be a "
+                              f"Preprocessing. Got {self.preprocessing!r} instead.")
+        if not isinstance(self._train_config(), TrainConfig):
+            raise ConfigError(f"The 'train' parameter of PaperPredictor must be a TrainConfig. "
+                              f"Got {self.train!r} instead.")
+
+    def _build(self, generator: torch.Generator) -> None:
+        h = self.hidden
+        self.nar_ = [init_parameters(NAR(DELAY, h), generator) for _ in NAR_SIGNALS]
+        self.narx_ = init_parameters(NARX(len(NARX_EXOG), DELAY, DELAY, h), generator)
+        self.rnn_ = init_parameters(ElmanRNN(1 + len(RNN_EXOG), DELAY, h), generator)
+        self._stacked = None
+
+    # -- training ------------------------------------------------------------------------
+    def _normalised(self, windows: Windows, with_future: bool) -> np.ndarray:
+        f = features(raw_series(windows, with_future), self._pre())
+        return self.normalizer_.transform(f) if self._pre().normalise else f
+
+    @staticmethod
+    def _usable(windows: Windows) -> np.ndarray:
+        """Windows whose history and future positions are all known (the others cannot be
+        trained on)."""
+        return (np.isfinite(windows.history[..., :2]).all(axis=(1, 2))
+                & np.isfinite(windows.future).all(axis=(1, 2)))
+
+    def fit(self, train_windows: Windows, val_windows: Windows) -> PaperPredictor:
+        """Train every network one step ahead on ``train_windows`` (with future and
+        future_signals), early-stopping on ``val_windows``. Returns self."""
+        self._validate()
+        for label, w in (("train_windows", train_windows), ("val_windows", val_windows)):
+            if not isinstance(w, Windows) or w.future is None or w.future_signals is None:
+                raise InputError(f"{label} must be Windows with future and future_signals")
+        train_windows = train_windows.subset(self._usable(train_windows))
+        val_windows = val_windows.subset(self._usable(val_windows))
+        if len(train_windows) == 0:
+            raise InputError("train_windows has no window with complete positions")
+        generator = torch.Generator().manual_seed(self.seed)
+        self._build(generator)
+        f_train = features(raw_series(train_windows, True), self._pre())
+        self.normalizer_ = Normalizer().fit(f_train)
+        z_train = self.normalizer_.transform(f_train) if self._pre().normalise else f_train
+        z_val = self._normalised(val_windows, True)
+        tr = [torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))
+              for a in one_step_samples(z_train)]
+        va = [torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))
+              for a in one_step_samples(z_val)]
+        if self.max_samples and tr[0].shape[0] > self.max_samples:
+            keep = torch.randperm(tr[0].shape[0], generator=generator)[:self.max_samples]
+            tr = [t[keep] for t in tr]
+        config = self._train_config()
+        self.history_: dict[str, TrainResult] = {}
+        nar_loss = (lambda m, past, target: torch.mean((m(past) - target) ** 2))
+        for j, (name, net) in enumerate(zip(NAR_SIGNALS, self.nar_)):
+            self.history_[f"nar_{name}"] = fit_module(
+                net, nar_loss, (tr[0][:, :, j], tr[2][:, j]), (va[0][:, :, j], va[2][:, j]),
+                generator=generator, config=config)
+        narx_idx = [_COL[s] for s in NARX_EXOG]
+        narx_loss = (lambda m, past, exog, target: torch.mean((m(past, exog) - target) ** 2))
+        self.history_["narx"] = fit_module(
+            self.narx_, narx_loss, (tr[0][:, :, _X], tr[1][:, :, narx_idx], tr[2][:, _X]),
+            (va[0][:, :, _X], va[1][:, :, narx_idx], va[2][:, _X]),
+            generator=generator, config=config)
+        rnn_idx = [_COL[s] for s in RNN_EXOG]
+        rnn_loss = (lambda m, seq, target: torch.mean((m(seq) - target) ** 2))
+        seq = (lambda d: torch.cat([d[0][:, :, _Y:_Y + 1], d[1][:, :, rnn_idx]], dim=2))
+        self.history_["rnn"] = fit_module(
+            self.rnn_, rnn_loss, (seq(tr), tr[2][:, _Y]), (seq(va), va[2][:, _Y]),
+            generator=generator, config=config)
+        return self
+
+    # -- inference -----------------------------------------------------------------------
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "normalizer_"):
+            raise ConfigError("this PaperPredictor is not fitted yet: call fit() or load_model()")
+
+    def _stack(self):
+        """The NAR weights stacked for one batched closed loop over all parameters."""
+        if getattr(self, "_stacked", None) is None:
+            w1 = torch.stack([n.hidden_layer.weight.detach().T for n in self.nar_])  # (S,D,H)
+            b1 = torch.stack([n.hidden_layer.bias.detach()[None] for n in self.nar_])
+            w2 = torch.stack([n.output_layer.weight.detach().T for n in self.nar_])  # (S,H,1)
+            b2 = torch.stack([n.output_layer.bias.detach()[None] for n in self.nar_])
+            self._stacked = (w1, b1, w2, b2)
+        return self._stacked
+
+    def _rollout_nar(self, z: torch.Tensor) -> torch.Tensor:
+        """(n, DELAY, S) normalised parameter features -> (n, HORIZON, S) closed loop."""
+        w1, b1, w2, b2 = self._stack()
+        line = z.permute(2, 0, 1)  # (S, n, D)
+        out = []
+        for _ in range(HORIZON):
+            nxt = torch.baddbmm(b2, torch.tanh(torch.baddbmm(b1, line, w1)), w2)  # (S, n, 1)
+            out.append(nxt)
+            line = torch.cat([line[:, :, 1:], nxt], dim=2)
+        return torch.cat(out, dim=2).permute(1, 2, 0)
+
+    def _predict_features(self, windows: Windows) -> np.ndarray:
+        """(n, HORIZON, len(COLUMNS)) predicted normalised features."""
+        self._check_fitted()
+        if not isinstance(windows, Windows):
+            raise InputError(f"predict expects Windows, got {type(windows).__name__}")
+        z = torch.from_numpy(self._normalised(windows, False).astype(np.float32))
+        with torch.inference_mode():
+            params = self._rollout_nar(z[:, :, :len(NAR_SIGNALS)])
+            full = torch.cat([z[:, :, :len(NAR_SIGNALS)], params], dim=1)[:, 1:]
+            dx = self.narx_.rollout(z[:, :, _X], full[:, :, [_COL[s] for s in NARX_EXOG]],
+                                    HORIZON)
+            dy = self.rnn_.rollout(z[:, :, _Y], full[:, :, [_COL[s] for s in RNN_EXOG]],
+                                   HORIZON)
+            out = torch.cat([params, dx[:, :, None], dy[:, :, None]], dim=2)
+        return out.numpy().astype(np.float64)
+
+    def _denormalise(self, z: np.ndarray) -> np.ndarray:
+        return self.normalizer_.inverse(z) if self._pre().normalise else z
+
+    def predict_host(self, windows: Windows) -> np.ndarray:
+        """(n, HORIZON, 2) predicted host-frame positions (longitudinal, lateral) [m]."""
+        f = self._denormalise(self._predict_features(windows))[:, :, [_X, _Y]]
+        if not self._pre().difference:
+            return f
+        hx, hy = windows.host_frame(windows.history[:, -1, :2])
+        return np.stack([hx, hy], -1)[:, None, :] + np.cumsum(f, axis=1)
+
+    def predict(self, windows: Windows) -> np.ndarray:
+        """(n, HORIZON, 2) predicted ENU positions (east, north) [m]."""
+        host = self.predict_host(windows)
+        pose = windows.host_pose[:, None, :]
+        east, north = from_host_frame(host[..., 0], host[..., 1], pose[..., 0], pose[..., 1],
+                                      pose[..., 2])
+        return np.stack([east, north], axis=-1)
+
+    def predict_signals(self, windows: Windows) -> np.ndarray:
+        """(n, HORIZON, len(NAR_SIGNALS)) the NAR-predicted parameters (units of
+        :data:`NAR_SIGNALS`; heading in [0, 360))."""
+        f = self._denormalise(self._predict_features(windows))[:, :, :len(NAR_SIGNALS)]
+        if not self._pre().difference:
+            return f
+        last = windows.history[:, -1, [INDEX[s] for s in NAR_SIGNALS]]
+        out = last[:, None, :] + np.cumsum(f, axis=1)
+        h = NAR_SIGNALS.index("heading_deg")
+        out[:, :, h] = np.mod(out[:, :, h], 360.0)
+        return out
+
+    # -- persistence hooks (predictor.persistence) ----------------------------------------
+    def _export(self):
+        self._check_fitted()
+        config = {"hidden": self.hidden, "preprocessing": self._pre().to_dict(),
+                  "train": self._train_config().to_dict(), "max_samples": self.max_samples,
+                  "seed": self.seed}
+        stats = {"normalizer": self.normalizer_.to_json()}
+        tensors = {}
+        for name, net in zip(NAR_SIGNALS, self.nar_):
+            tensors.update({f"nar.{name}.{k}": v for k, v in net.state_dict().items()})
+        tensors.update({f"narx.{k}": v for k, v in self.narx_.state_dict().items()})
+        tensors.update({f"rnn.{k}": v for k, v in self.rnn_.state_dict().items()})
+        return config, stats, tensors
+
+    @classmethod
+    def _restore(cls, config: dict, stats: dict, tensors: dict) -> PaperPredictor:
+        self = cls(hidden=config["hidden"],
+                   preprocessing=Preprocessing.from_dict(config["preprocessing"]),
+                   train=TrainConfig(**config["train"]), max_samples=config["max_samples"],
+                   seed=config["seed"])
+        self._validate()
+        self._build(torch.Generator().manual_seed(0))
+        self.normalizer_ = Normalizer.from_json(stats["normalizer"])
+        if self.normalizer_.low_.shape != (len(COLUMNS),):
+            raise InputError(f"normaliser statistics must have {len(COLUMNS)} features")
+        nets = {f"nar.{name}.": net for name, net in zip(NAR_SIGNALS, self.nar_)}
+        nets.update({"narx.": self.narx_, "rnn.": self.rnn_})
+        _load_prefixed(nets, tensors)
+        self.history_ = {}
+        return self
+
+
+def _load_prefixed(nets: dict, tensors: dict) -> None:
+    """Load ``tensors`` (prefix + state-dict key -> tensor) into ``nets`` (prefix ->
+    module); every key must be used and every shape must match (else InputError)."""
+    used = set()
+    for prefix, net in nets.items():
+        state = {k[len(prefix):]: v for k, v in tensors.items() if k.startswith(prefix)}
+        used.update(prefix + k for k in state)
+        own = net.state_dict()
+        if set(state) != set(own):
+            raise InputError(f"weights for {prefix.rstrip('.')} have keys {sorted(state)}, "
+                             f"expected {sorted(own)}")
+        for k, v in state.items():
+            if not isinstance(v, torch.Tensor) or v.shape != own[k].shape:
+                raise InputError(f"weight {prefix}{k} has shape "
+                                 f"{getattr(v, 'shape', None)}, expected {tuple(own[k].shape)}")
+        net.load_state_dict(state)
+    extra = set(tensors) - used
+    if extra:
+        raise InputError(f"unexpected weights {sorted(extra)}")
