@@ -9,8 +9,24 @@ lengths) and :class:`predictor.windows.Windows` (what every predictor takes).
 from .errors import ConfigError, InputError, ModelFolderError, PredictorError
 from .signals import DT_S, HISTORY, HORIZON, INDEX, SIGNALS
 from .windows import Predictor, Windows, from_host_frame, to_host_frame
+from .preprocess import Normalizer, Preprocessing, deadband, difference, undifference
 
 __all__ = [
     "ConfigError", "DT_S", "HISTORY", "HORIZON", "INDEX", "InputError", "ModelFolderError",
     "Predictor", "PredictorError", "SIGNALS", "Windows", "from_host_frame", "to_host_frame",
+    "Normalizer", "Preprocessing", "deadband", "difference", "undifference",
+    "PaperPredictor", "GRUPredictor", "TrainConfig", "save_model", "load_model",
 ]
+
+# The learned predictors need torch (slow to import): loaded on first use.
+_LAZY = {"PaperPredictor": "paper", "GRUPredictor": "sequence", "TrainConfig": "training",
+         "save_model": "persistence", "load_model": "persistence"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

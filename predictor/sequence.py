@@ -1,0 +1,213 @@
+"""A stronger learned predictor (beyond the paper): a GRU over the whole history that
+predicts all ``HORIZON`` host-frame displacements at once.
+
+Inputs per history sample (host frame, x forward along the host heading, y left [m]): the
+position relative to the last one, the position difference, speed, longitudinal and
+lateral acceleration, yaw rate, steering wheel angle, sine and cosine of the heading
+relative to the host's, and (``use_context``) the ``Windows.context`` features of the
+surrounding vehicles with a presence flag each (NaN = no such vehicle). Features are
+normalised to [-1, 1] with robust training quantiles; targets (the offsets of the true
+future from a constant-velocity extrapolation of the last position difference,
+(HORIZON, 2) [m]) are scaled by their training standard deviation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from .errors import ConfigError, InputError
+from .networks import GRUNet, init_parameters
+from .paper import _check_int, _load_prefixed
+from .preprocess import Normalizer
+from .signals import HISTORY, HORIZON, INDEX
+from .training import TrainConfig, TrainResult, fit_module
+from .windows import Windows, from_host_frame
+
+__all__ = ["GRUPredictor", "OWN_FEATURES"]
+
+OWN_FEATURES = ("x_rel_m", "y_rel_m", "dx_m", "dy_m", "speed_mps", "accel_lon_mps2",
+                "accel_lat_mps2", "yaw_rate_dps", "steering_wheel_deg", "sin_rel_heading",
+                "cos_rel_heading")
+"""The target's own per-sample input features, in column order (context ones follow)."""
+
+_PLAIN = ("speed_mps", "accel_lon_mps2", "accel_lat_mps2", "yaw_rate_dps", "steering_wheel_deg")
+
+
+def own_features(windows: Windows) -> np.ndarray:
+    """(n, HISTORY, len(OWN_FEATURES)) raw own features (NaN where unknown)."""
+    hx, hy = windows.host_frame(windows.history[..., :2])
+    rx, ry = hx - hx[:, -1:], hy - hy[:, -1:]
+    dx = np.concatenate([np.zeros((len(windows), 1)), np.diff(hx, axis=1)], axis=1)
+    dy = np.concatenate([np.zeros((len(windows), 1)), np.diff(hy, axis=1)], axis=1)
+    rel = np.radians(windows.history[..., INDEX["heading_deg"]] - windows.host_pose[:, 2:3])
+    plain = windows.history[..., [INDEX[s] for s in _PLAIN]]
+    return np.concatenate([np.stack([rx, ry, dx, dy], -1), plain,
+                           np.stack([np.sin(rel), np.cos(rel)], -1)], axis=-1)
+
+
+class GRUPredictor:
+    """GRU sequence model predicting all steps directly (see the module docstring).
+
+    Parameters: ``hidden`` GRU units (64), ``use_context`` (use ``Windows.context`` when the
+    training windows have it), ``train`` (:class:`TrainConfig`), ``max_windows`` drawn for
+    training (0 = all), ``seed``.
+
+    Learned state: ``net_``, ``normalizer_``, ``target_scale_`` (HORIZON * 2,) [m],
+    ``context_names_`` (the context columns used), ``history_``.
+    """
+
+    name = "gru"
+
+    def __init__(self, hidden: int = 64, use_context: bool = True,
+                 train: TrainConfig | None = None, max_windows: int = 200_000, seed: int = 0):
+        self.hidden = hidden
+        self.use_context = use_context
+        self.train = train
+        self.max_windows = max_windows
+        self.seed = seed
+
+    def _train_config(self) -> TrainConfig:
+        return TrainConfig(lr=3e-3, max_epochs=40, patience=5, batch_size=256) \
+            if self.train is None else self.train
+
+    def _validate(self) -> None:
+        _check_int("GRUPredictor", "hidden", self.hidden, 1)
+        _check_int("GRUPredictor", "max_windows", self.max_windows, 0)
+        _check_int("GRUPredictor", "seed", self.seed, 0)
+        if not isinstance(self.use_context, bool):
+            raise ConfigError(f"The 'use_context' parameter of GRUPredictor must be a bool. "
+                              f"Got {self.use_context!r} instead.")
+        if not isinstance(self._train_config(), TrainConfig):
+            raise ConfigError(f"The 'train' parameter of GRUPredictor must be a TrainConfig. "
+                              f"Got {self.train!r} instead.")
+
+    def _raw(self, windows: Windows) -> np.ndarray:
+        """(n, HISTORY, n_features) raw inputs: own features, then context values and
+        presence flags."""
+        parts = [own_features(windows)]
+        if self.context_names_:
+            if windows.context_names != self.context_names_ or windows.context is None:
+                raise InputError(f"Windows.context_names must be {list(self.context_names_)} "
+                                 f"(the model's), got {list(windows.context_names)}")
+            parts += [windows.context, np.isfinite(windows.context).astype(float)]
+        return np.concatenate(parts, axis=-1)
+
+    def _inputs(self, windows: Windows) -> torch.Tensor:
+        z = np.nan_to_num(self.normalizer_.transform(self._raw(windows)), nan=0.0,
+                          posinf=0.0, neginf=0.0)
+        return torch.from_numpy(np.clip(z, -5, 5).astype(np.float32))
+
+    def fit(self, train_windows: Windows, val_windows: Windows) -> GRUPredictor:
+        """Train on ``train_windows`` (with ``future``), early-stopping on ``val_windows``.
+        Returns self."""
+        self._validate()
+        for label, w in (("train_windows", train_windows), ("val_windows", val_windows)):
+            if not isinstance(w, Windows) or w.future is None:
+                raise InputError(f"{label} must be Windows with future positions")
+        if self.use_context and train_windows.context is not None and (
+                val_windows.context_names != train_windows.context_names):
+            raise InputError("train_windows and val_windows differ in context_names")
+        generator = torch.Generator().manual_seed(self.seed)
+        train_windows = train_windows.subset(_usable(train_windows))
+        val_windows = val_windows.subset(_usable(val_windows))
+        if len(train_windows) == 0:
+            raise InputError("train_windows has no window with complete positions")
+        if self.max_windows and len(train_windows) > self.max_windows:
+            keep = torch.randperm(len(train_windows), generator=generator)[:self.max_windows]
+            train_windows = train_windows.subset(np.sort(keep.numpy()))
+        self.context_names_ = (train_windows.context_names
+                               if self.use_context and train_windows.context is not None else ())
+        self.normalizer_ = Normalizer(quantile=0.001).fit(self._raw(train_windows))
+        y_train = _targets(train_windows)
+        scale = y_train.std(axis=0)
+        self.target_scale_ = np.where(scale > 1e-6, scale, 1.0)
+        n_in = self.normalizer_.low_.shape[0]
+        self.net_ = init_parameters(GRUNet(n_in, HISTORY, HORIZON * 2, self.hidden), generator)
+        tr = (self._inputs(train_windows),
+              torch.from_numpy((y_train / self.target_scale_).astype(np.float32)))
+        va = (self._inputs(val_windows),
+              torch.from_numpy((_targets(val_windows) / self.target_scale_).astype(np.float32)))
+        loss = (lambda m, x, y: torch.mean((m(x) - y) ** 2))
+        self.history_: dict[str, TrainResult] = {
+            "gru": fit_module(self.net_, loss, tr, va, generator=generator,
+                              config=self._train_config())}
+        return self
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "net_"):
+            raise ConfigError("this GRUPredictor is not fitted yet: call fit() or load_model()")
+
+    def predict_host(self, windows: Windows) -> np.ndarray:
+        """(n, HORIZON, 2) predicted host-frame positions (longitudinal, lateral) [m]."""
+        self._check_fitted()
+        if not isinstance(windows, Windows):
+            raise InputError(f"predict expects Windows, got {type(windows).__name__}")
+        with torch.inference_mode():
+            out = self.net_(self._inputs(windows)).numpy().astype(np.float64)
+        disp = (out * self.target_scale_).reshape(len(windows), HORIZON, 2)
+        return _constant_velocity_host(windows) + disp
+
+    def predict(self, windows: Windows) -> np.ndarray:
+        """(n, HORIZON, 2) predicted ENU positions (east, north) [m]."""
+        host = self.predict_host(windows)
+        pose = windows.host_pose[:, None, :]
+        east, north = from_host_frame(host[..., 0], host[..., 1], pose[..., 0], pose[..., 1],
+                                      pose[..., 2])
+        return np.stack([east, north], axis=-1)
+
+    def _export(self):
+        self._check_fitted()
+        config = {"hidden": self.hidden, "use_context": self.use_context,
+                  "train": self._train_config().to_dict(), "max_windows": self.max_windows,
+                  "seed": self.seed}
+        stats = {"normalizer": self.normalizer_.to_json(),
+                 "target_scale_m": self.target_scale_.tolist(),
+                 "context_names": list(self.context_names_)}
+        tensors = {f"net.{k}": v for k, v in self.net_.state_dict().items()}
+        return config, stats, tensors
+
+    @classmethod
+    def _restore(cls, config: dict, stats: dict, tensors: dict) -> GRUPredictor:
+        self = cls(hidden=config["hidden"], use_context=config["use_context"],
+                   train=TrainConfig(**config["train"]), max_windows=config["max_windows"],
+                   seed=config["seed"])
+        self._validate()
+        self.normalizer_ = Normalizer.from_json(stats["normalizer"])
+        names = stats["context_names"]
+        if not (isinstance(names, list) and all(isinstance(s, str) for s in names)):
+            raise InputError(f"context_names must be a list of strings, got {names!r}")
+        self.context_names_ = tuple(names)
+        n_in = len(OWN_FEATURES) + 2 * len(names)
+        if self.normalizer_.low_.shape != (n_in,):
+            raise InputError(f"normaliser statistics must have {n_in} features")
+        scale = np.asarray(stats["target_scale_m"], dtype=float)
+        if scale.shape != (HORIZON * 2,) or not (np.isfinite(scale).all() and (scale > 0).all()):
+            raise InputError(f"target_scale_m must be {HORIZON * 2} positive numbers")
+        self.target_scale_ = scale
+        self.net_ = GRUNet(n_in, HISTORY, HORIZON * 2, self.hidden)
+        _load_prefixed({"net.": self.net_}, tensors)
+        self.net_.eval()
+        self.history_ = {}
+        return self
+
+
+def _usable(windows: Windows) -> np.ndarray:
+    return np.isfinite(windows.future).all(axis=(1, 2)) & np.isfinite(
+        windows.history[:, -1, :2]).all(axis=1)
+
+
+def _constant_velocity_host(windows: Windows) -> np.ndarray:
+    """(n, HORIZON, 2) host-frame positions [m] extrapolating the last position difference
+    (zero velocity where it is unknown): the reference the network corrects."""
+    hx, hy = windows.host_frame(windows.history[:, -2:, :2])
+    last = np.stack([hx[:, -1], hy[:, -1]], -1)
+    vel = np.nan_to_num(np.stack([hx[:, -1] - hx[:, -2], hy[:, -1] - hy[:, -2]], -1))
+    k = np.arange(1, HORIZON + 1, dtype=float)[None, :, None]
+    return last[:, None, :] + k * vel[:, None, :]
+
+
+def _targets(windows: Windows) -> np.ndarray:
+    """(n, HORIZON * 2) host-frame offsets [m] of the true future from the constant
+    velocity extrapolation, steps major."""
+    return (windows.future_host() - _constant_velocity_host(windows)).reshape(len(windows), -1)
