@@ -333,6 +333,43 @@ def cmd_channel_plot(args) -> int:
 
 
 # --------------------------------------------------------------------------------------
+# v2v train
+# --------------------------------------------------------------------------------------
+
+def cmd_train(args) -> int:
+    from predictor.errors import PredictorError
+    from sim.train import train
+
+    try:
+        info = train(args.data, args.out, model=args.model, seed=args.seed,
+                     split_seed=args.split_seed)
+    except PredictorError as exc:
+        raise CLIError(str(exc)) from None
+    w = info["windows"]
+    print(f"trained {info['model']} on {w['train']} window(s), early-stopped on {w['val']} "
+          f"({w['test']} left for test) in {info['fit_s']:.1f} s")
+    print(f"wrote {info['out']}")
+    return EXIT_OK
+
+
+def _add_train(commands, common) -> None:
+    tr = commands.add_parser(
+        "train", parents=[common], help="train a learned predictor on a dataset",
+        description="Fit a learned predictor on the train split (70%% of the scenarios) of "
+                    "DIR's prediction windows, early-stopping on the validation split; write "
+                    "the model folder MODEL (weights.pt, model.json with the data id and "
+                    "split seed, so 'v2v evaluate' on DIR scores only the test split).")
+    tr.add_argument("--data", required=True, metavar="DIR", help="dataset folder")
+    tr.add_argument("--out", required=True, metavar="MODEL", help="model folder to write")
+    tr.add_argument("--model", choices=("paper", "gru"), default="paper",
+                    help="paper: the paper's NAR/NARX/RNN (default); gru: a GRU sequence model")
+    tr.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    tr.add_argument("--split-seed", type=int, default=0,
+                    help="seed of the scenario split (default 0)")
+    tr.set_defaults(func=cmd_train)
+
+
+# --------------------------------------------------------------------------------------
 # Parser
 # --------------------------------------------------------------------------------------
 
@@ -453,6 +490,8 @@ def build_parser() -> argparse.ArgumentParser:
     cplot.add_argument("dir", metavar="DIR", help="a folder written by 'channel simulate'")
     cplot.add_argument("--out", metavar="PNG", help="image to write (default DIR/channel.png)")
     cplot.set_defaults(func=cmd_channel_plot)
+
+    _add_train(commands, common)
 
     demo = commands.add_parser("demo", parents=[common],
                                help="show a BSM encoded and decoded (the codec in one look)")

@@ -1,0 +1,69 @@
+"""Training a learned predictor on a dataset folder (``v2v train``).
+
+The dataset's windows (:func:`sim.windows.build_windows`, truth in) are split by scenario
+(:func:`predictor.split.split_by_scenario`, 70/15/15, ``split_seed``); the model is fitted
+on the train split and early-stopped on val; the folder written records ``data_id``
+(:func:`sim.windows.dataset_id` of the data) and ``split_seed``, so ``v2v evaluate`` on the
+same data scores only the test split.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from predictor.errors import ConfigError, InputError
+from predictor.split import split_by_scenario
+
+from .dataset import read_dataset
+from .windows import build_windows, dataset_id
+
+__all__ = ["MODEL_NAMES", "make_model", "split_windows", "train"]
+
+MODEL_NAMES = ("paper", "gru")
+"""What ``--model`` accepts."""
+
+
+def make_model(name: str, seed: int = 0, **params):
+    """A fresh, unfitted predictor called ``name`` (one of :data:`MODEL_NAMES`)."""
+    from predictor.paper import PaperPredictor
+    from predictor.sequence import GRUPredictor
+
+    classes = {"paper": PaperPredictor, "gru": GRUPredictor}
+    if name not in classes:
+        raise ConfigError(f"The 'model' parameter of train must be one of "
+                          f"{list(MODEL_NAMES)}. Got {name!r} instead.")
+    return classes[name](seed=seed, **params)
+
+
+def split_windows(data, split_seed: int = 0):
+    """(windows, masks) of dataset folder ``data``: all its windows and the
+    ``{"train", "val", "test"}`` scenario masks."""
+    windows = build_windows(read_dataset(data))
+    return windows, split_by_scenario(windows.scenario_id, seed=split_seed)
+
+
+def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0,
+          **params) -> dict:
+    """Fit ``model`` on the train split of dataset folder ``data``, early-stop on val, save
+    it to ``out`` (:func:`predictor.persistence.save_model`). Returns a summary dict
+    (model, windows per split, seconds, data_id, per-network training results)."""
+    from predictor.persistence import save_model
+
+    predictor = make_model(model, seed=seed, **params)
+    started = time.perf_counter()
+    windows, masks = split_windows(data, split_seed)
+    if not masks["train"].any() or not masks["val"].any():
+        raise InputError(f"{data}: the split (seed {split_seed}) leaves no training or no "
+                         f"validation window ({len(windows)} windows in all); a dataset "
+                         f"needs several scenarios")
+    built = time.perf_counter()
+    predictor.fit(windows.subset(masks["train"]), windows.subset(masks["val"]))
+    fitted = time.perf_counter()
+    data_id = dataset_id(data)
+    save_model(predictor, out, data_id=data_id, split_seed=split_seed)
+    return {"model": model, "out": str(Path(out)), "data_id": data_id,
+            "split_seed": split_seed, "seed": seed,
+            "windows": {k: int(v.sum()) for k, v in masks.items()},
+            "windows_s": built - started, "fit_s": fitted - built,
+            "history": {k: vars(v) for k, v in predictor.history_.items()}}
