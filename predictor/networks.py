@@ -84,11 +84,14 @@ class NARX(nn.Module):
 
 
 class ElmanRNN(nn.Module):
-    """An Elman network: ``hidden`` tanh units with recurrent context, a linear output,
-    run over a ``memory``-step sequence from a zero state.
+    """An Elman network: ``hidden`` tanh units with recurrent context, a linear output.
 
-    ``forward(seq)``: (n, memory, n_in) -> (n,), the output after the last step.
-    Input column 0 is the previous value of the output series (fed back in closed loop).
+    Input column 0 is the previous value of the output series (fed back in closed loop),
+    the other columns the exogenous inputs at the predicted step. ``memory`` is how many
+    history steps warm the context up before predicting (:meth:`rollout`).
+
+    ``forward(seq)``: (n, T, n_in) -> (n, T), the output after every step from a zero
+    state.
     """
 
     def __init__(self, n_in: int, memory: int = 15, hidden: int = 20):
@@ -98,19 +101,22 @@ class ElmanRNN(nn.Module):
         self.output_layer = nn.Linear(hidden, 1)
 
     def forward(self, seq: torch.Tensor) -> torch.Tensor:
-        _, h = self.rnn(seq)
-        return self.output_layer(h[0])[..., 0]
+        out, _ = self.rnn(seq)
+        return self.output_layer(out)[..., 0]
 
     def rollout(self, past: torch.Tensor, exog: torch.Tensor, steps: int) -> torch.Tensor:
-        """Closed loop: ``past`` (n, memory) previous outputs; ``exog`` (n, memory - 1 +
-        steps, n_in - 1) the other inputs, the last ``steps`` at the predicted steps.
-        Returns (n, steps)."""
-        line, out = past, []
+        """Closed loop: ``past`` (n, memory) previous outputs y_0 .. y_{memory-1};
+        ``exog`` (n, memory - 1 + steps, n_in - 1) the other inputs at steps 1 ..
+        memory - 1 + steps. The context runs over the history (input at step s: y_{s-1}
+        and exog_s), then each prediction is fed back. Returns (n, steps)."""
+        warm = torch.cat([past[:, :-1, None], exog[:, :self.memory - 1]], dim=2)
+        _, h = self.rnn(warm)
+        prev, out = past[:, -1], []
         for k in range(steps):
-            seq = torch.cat([line[:, :, None], exog[:, k:k + self.memory]], dim=2)
-            nxt = self(seq)
-            out.append(nxt)
-            line = torch.cat([line[:, 1:], nxt[:, None]], dim=1)
+            x = torch.cat([prev[:, None, None], exog[:, self.memory - 1 + k][:, None]], dim=2)
+            y, h = self.rnn(x, h)
+            prev = self.output_layer(y[:, 0])[..., 0]
+            out.append(prev)
         return torch.stack(out, dim=1)
 
 

@@ -83,6 +83,14 @@ def features(series: np.ndarray, pre: Preprocessing) -> np.ndarray:
     return np.nan_to_num(f, nan=0.0, posinf=0.0, neginf=0.0)
 
 
+def rnn_sequences(z: np.ndarray) -> np.ndarray:
+    """(n, T, C) normalised features -> (n, T - 1, 1 + 1 + len(RNN_EXOG)) Elman training
+    sequences: column 0 the target y_s (lateral difference at step s = 1 .. T-1), then the
+    inputs at step s: y_{s-1} and the :data:`RNN_EXOG` features."""
+    idx = [_COL[s] for s in RNN_EXOG]
+    return np.concatenate([z[:, 1:, _Y:_Y + 1], z[:, :-1, _Y:_Y + 1], z[:, 1:, idx]], axis=2)
+
+
 def _check_int(owner: str, name: str, value, low: int) -> None:
     if not (isinstance(value, int) and not isinstance(value, bool) and value >= low):
         raise ConfigError(f"The '{name}' parameter of {owner} must be an int in the range "
@@ -146,6 +154,7 @@ class PaperPredictor:
         self.narx_ = init_parameters(NARX(len(NARX_EXOG), DELAY, DELAY, h), generator)
         self.rnn_ = init_parameters(ElmanRNN(1 + len(RNN_EXOG), DELAY, h), generator)
         self._stacked = None
+        self._numpy = None
 
     # -- training ------------------------------------------------------------------------
     def _normalised(self, windows: Windows, with_future: bool) -> np.ndarray:
@@ -176,13 +185,16 @@ class PaperPredictor:
         self.normalizer_ = Normalizer().fit(f_train)
         z_train = self.normalizer_.transform(f_train) if self._pre().normalise else f_train
         z_val = self._normalised(val_windows, True)
-        tr = [torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))
-              for a in one_step_samples(z_train)]
-        va = [torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))
-              for a in one_step_samples(z_val)]
+        as32 = (lambda a: torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32)))
+        tr = [as32(a) for a in one_step_samples(z_train)]
+        va = [as32(a) for a in one_step_samples(z_val)]
+        seq_train, seq_val = as32(rnn_sequences(z_train)), as32(rnn_sequences(z_val))
         if self.max_samples and tr[0].shape[0] > self.max_samples:
             keep = torch.randperm(tr[0].shape[0], generator=generator)[:self.max_samples]
             tr = [t[keep] for t in tr]
+        if self.max_samples and seq_train.shape[0] * HORIZON > self.max_samples:
+            keep = torch.randperm(seq_train.shape[0], generator=generator)
+            seq_train = seq_train[keep[:max(1, self.max_samples // HORIZON)]]
         config = self._train_config()
         self.history_: dict[str, TrainResult] = {}
         nar_loss = (lambda m, past, target: torch.mean((m(past) - target) ** 2))
@@ -196,12 +208,13 @@ class PaperPredictor:
             self.narx_, narx_loss, (tr[0][:, :, _X], tr[1][:, :, narx_idx], tr[2][:, _X]),
             (va[0][:, :, _X], va[1][:, :, narx_idx], va[2][:, _X]),
             generator=generator, config=config)
-        rnn_idx = [_COL[s] for s in RNN_EXOG]
-        rnn_loss = (lambda m, seq, target: torch.mean((m(seq) - target) ** 2))
-        seq = (lambda d: torch.cat([d[0][:, :, _Y:_Y + 1], d[1][:, :, rnn_idx]], dim=2))
-        self.history_["rnn"] = fit_module(
-            self.rnn_, rnn_loss, (seq(tr), tr[2][:, _Y]), (seq(va), va[2][:, _Y]),
-            generator=generator, config=config)
+        # the Elman network: teacher-forced over the whole series, scored on the steps
+        # after its DELAY-step memory (those it predicts in closed loop)
+        rnn_loss = (lambda m, seq: torch.mean(
+            (m(seq[:, :, 1:])[:, DELAY - 1:] - seq[:, DELAY - 1:, 0]) ** 2))
+        self.history_["rnn"] = fit_module(self.rnn_, rnn_loss, (seq_train,), (seq_val,),
+                                          generator=generator, config=config)
+        self._numpy = None
         return self
 
     # -- inference -----------------------------------------------------------------------
@@ -230,12 +243,58 @@ class PaperPredictor:
             line = torch.cat([line[:, :, 1:], nxt], dim=2)
         return torch.cat(out, dim=2).permute(1, 2, 0)
 
-    def _predict_features(self, windows: Windows) -> np.ndarray:
-        """(n, HORIZON, len(COLUMNS)) predicted normalised features."""
-        self._check_fitted()
-        if not isinstance(windows, Windows):
-            raise InputError(f"predict expects Windows, got {type(windows).__name__}")
-        z = torch.from_numpy(self._normalised(windows, False).astype(np.float32))
+    def _numpy_weights(self) -> dict:
+        """Every network's weights as float64 arrays, for the numpy closed loop."""
+        if getattr(self, "_numpy", None) is None:
+            a = (lambda t: t.detach().numpy().astype(np.float64))
+            w1, b1, w2, b2 = (a(t) for t in self._stack())
+            nx = self.narx_
+            wx = a(nx.hidden_layer.weight).T                 # (D + D * n_exog, H)
+            r = self.rnn_
+            self._numpy = {
+                "nar": (w1, b1, w2, b2),
+                "narx": (wx[:DELAY], wx[DELAY:], a(nx.hidden_layer.bias),
+                         a(nx.output_layer.weight)[0], float(a(nx.output_layer.bias)[0])),
+                "rnn": (a(r.rnn.weight_ih_l0).T, a(r.rnn.weight_hh_l0).T,
+                        a(r.rnn.bias_ih_l0) + a(r.rnn.bias_hh_l0),
+                        a(r.output_layer.weight)[0], float(a(r.output_layer.bias)[0])),
+            }
+        return self._numpy
+
+    def _closed_loop_numpy(self, z: np.ndarray) -> np.ndarray:
+        """(n, DELAY, C) normalised history features -> (n, HORIZON, C) predictions: the
+        same computation as the torch modules' rollouts, in float64 numpy (fast on small
+        batches)."""
+        w = self._numpy_weights()
+        n, s_count = z.shape[0], len(NAR_SIGNALS)
+        full = np.empty((n, DELAY + HORIZON, len(COLUMNS)))
+        full[:, :DELAY] = z
+        w1, b1, w2, b2 = w["nar"]
+        buf = np.ascontiguousarray(z[:, :, :s_count].transpose(2, 0, 1))  # (S, n, D)
+        buf = np.concatenate([buf, np.empty((s_count, n, HORIZON))], axis=2)
+        for k in range(HORIZON):
+            h = np.tanh(buf[:, :, k:k + DELAY] @ w1 + b1)
+            buf[:, :, DELAY + k] = (h @ w2 + b2)[:, :, 0]
+        full[:, :, :s_count] = buf.transpose(1, 2, 0)
+        wp, we, bh, wo, bo = w["narx"]
+        exog = full[:, :, [_COL[s] for s in NARX_EXOG]]
+        for k in range(HORIZON):
+            h = np.tanh(full[:, k:k + DELAY, _X] @ wp
+                        + exog[:, k + 1:k + 1 + DELAY].reshape(n, -1) @ we + bh)
+            full[:, DELAY + k, _X] = h @ wo + bo
+        wih, whh, b, wo, bo = w["rnn"]
+        exog = full[:, :, [_COL[s] for s in RNN_EXOG]]
+        h = np.zeros((n, whh.shape[0]))
+        for step in range(1, DELAY + HORIZON):
+            x = np.concatenate([full[:, step - 1, _Y:_Y + 1], exog[:, step]], axis=1)
+            h = np.tanh(x @ wih + h @ whh + b)
+            if step >= DELAY:
+                full[:, step, _Y] = h @ wo + bo
+        return full[:, DELAY:]
+
+    def _closed_loop_torch(self, z: np.ndarray) -> np.ndarray:
+        """The reference closed loop through the torch modules (float32)."""
+        z = torch.from_numpy(z.astype(np.float32))
         with torch.inference_mode():
             params = self._rollout_nar(z[:, :, :len(NAR_SIGNALS)])
             full = torch.cat([z[:, :, :len(NAR_SIGNALS)], params], dim=1)[:, 1:]
@@ -245,6 +304,14 @@ class PaperPredictor:
                                    HORIZON)
             out = torch.cat([params, dx[:, :, None], dy[:, :, None]], dim=2)
         return out.numpy().astype(np.float64)
+
+    def _predict_features(self, windows: Windows, backend: str = "numpy") -> np.ndarray:
+        """(n, HORIZON, len(COLUMNS)) predicted normalised features."""
+        self._check_fitted()
+        if not isinstance(windows, Windows):
+            raise InputError(f"predict expects Windows, got {type(windows).__name__}")
+        z = self._normalised(windows, False)
+        return self._closed_loop_torch(z) if backend == "torch" else self._closed_loop_numpy(z)
 
     def _denormalise(self, z: np.ndarray) -> np.ndarray:
         return self.normalizer_.inverse(z) if self._pre().normalise else z

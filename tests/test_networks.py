@@ -38,7 +38,7 @@ def test_shapes():
     assert narx(torch.zeros(n, 15), torch.zeros(n, 15, 4)).shape == (n,)
     assert narx.rollout(torch.zeros(n, 15), torch.zeros(n, 24, 4), 10).shape == (n, 10)
     rnn = init_parameters(ElmanRNN(4, 15, 20), _gen())
-    assert rnn(torch.zeros(n, 15, 4)).shape == (n,)
+    assert rnn(torch.zeros(n, 15, 4)).shape == (n, 15)
     assert rnn.rollout(torch.zeros(n, 15), torch.zeros(n, 24, 3), 10).shape == (n, 10)
     gru = init_parameters(GRUNet(11, 16, 20, 8), _gen())
     assert gru(torch.zeros(n, 16, 11)).shape == (n, 20)
@@ -92,8 +92,6 @@ def test_early_stopping_restores_the_best_epoch():
     (NAR(15, 20), lambda n: (torch.randn(n, 15, generator=_gen(3)),)),
     (NARX(4, 15, 15, 20), lambda n: (torch.randn(n, 15, generator=_gen(3)),
                                      torch.randn(n, 24, 4, generator=_gen(4)))),
-    (ElmanRNN(4, 15, 20), lambda n: (torch.randn(n, 15, generator=_gen(3)),
-                                     torch.randn(n, 24, 3, generator=_gen(4)))),
 ])
 def test_closed_loop_rollout_equals_repeated_one_step_calls(net, args):
     init_parameters(net, _gen())
@@ -101,14 +99,28 @@ def test_closed_loop_rollout_equals_repeated_one_step_calls(net, args):
     out = net.rollout(*a, 10)
     line = a[0].clone()
     for k in range(10):
-        if isinstance(net, NAR):
-            step = net(line)
-        elif isinstance(net, NARX):
-            step = net(line, a[1][:, k:k + 15])
-        else:
-            step = net(torch.cat([line[:, :, None], a[1][:, k:k + 15]], dim=2))
+        step = net(line) if isinstance(net, NAR) else net(line, a[1][:, k:k + 15])
         torch.testing.assert_close(out[:, k], step)
         line = torch.cat([line[:, 1:], step[:, None]], dim=1)
+
+
+def test_elman_closed_loop_equals_its_one_step_outputs_on_the_fed_back_series():
+    net = init_parameters(ElmanRNN(4, 15, 20), _gen())
+    past = torch.randn(5, 15, generator=_gen(3))
+    exog = torch.randn(5, 24, 3, generator=_gen(4))
+    out = net.rollout(past, exog, 10)
+    # one pass over the series with the predictions in place of the unknown outputs
+    series = torch.cat([past, out], dim=1)                     # y_0 .. y_24
+    seq = torch.cat([series[:, :-1, None], exog], dim=2)       # inputs at steps 1 .. 24
+    one_step = net(seq)                                        # y_1 .. y_24
+    torch.testing.assert_close(one_step[:, 14:], out, rtol=1e-5, atol=1e-6)
+
+
+def test_numpy_closed_loop_matches_the_torch_modules(data):
+    model = PaperPredictor(train=FAST).fit(data[0], data[1])
+    a = model._predict_features(data[2])
+    b = model._predict_features(data[2], backend="torch")
+    np.testing.assert_allclose(a, b, atol=1e-5)
 
 
 def test_batched_nar_rollout_equals_each_network(data):
