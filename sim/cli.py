@@ -342,7 +342,7 @@ def cmd_train(args) -> int:
 
     try:
         info = train(args.data, args.out, model=args.model, seed=args.seed,
-                     split_seed=args.split_seed)
+                     split_seed=args.split_seed, stride_steps=args.stride)
     except PredictorError as exc:
         raise CLIError(str(exc)) from None
     w = info["windows"]
@@ -366,6 +366,9 @@ def _add_train(commands, common) -> None:
     tr.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     tr.add_argument("--split-seed", type=int, default=0,
                     help="seed of the scenario split (default 0)")
+    tr.add_argument("--stride", type=int, default=10, metavar="STEPS",
+                    help="steps between a target's training windows (default 10, one a "
+                         "second; 1 or 2 for small data such as NGSIM)")
     tr.set_defaults(func=cmd_train)
 
 

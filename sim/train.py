@@ -16,7 +16,7 @@ from predictor.errors import ConfigError, InputError
 from predictor.split import split_by_scenario
 
 from .dataset import read_dataset
-from .windows import build_windows, dataset_id
+from .windows import DEFAULT_STRIDE_STEPS, build_windows, dataset_id
 
 __all__ = ["MODEL_NAMES", "make_model", "split_windows", "train"]
 
@@ -36,23 +36,26 @@ def make_model(name: str, seed: int = 0, **params):
     return classes[name](seed=seed, **params)
 
 
-def split_windows(data, split_seed: int = 0):
-    """(windows, masks) of dataset folder ``data``: all its windows and the
+def split_windows(data, split_seed: int = 0, stride_steps: int = DEFAULT_STRIDE_STEPS):
+    """(windows, masks) of dataset folder ``data``: all its windows (one every
+    ``stride_steps`` samples of a target, plus every step around lane changes) and the
     ``{"train", "val", "test"}`` scenario masks."""
-    windows = build_windows(read_dataset(data))
+    windows = build_windows(read_dataset(data), stride_steps=stride_steps)
     return windows, split_by_scenario(windows.scenario_id, seed=split_seed)
 
 
 def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0,
-          **params) -> dict:
+          stride_steps: int = DEFAULT_STRIDE_STEPS, **params) -> dict:
     """Fit ``model`` on the train split of dataset folder ``data``, early-stop on val, save
-    it to ``out`` (:func:`predictor.persistence.save_model`). Returns a summary dict
-    (model, windows per split, seconds, data_id, per-network training results)."""
+    it to ``out`` (:func:`predictor.persistence.save_model`). ``stride_steps``: steps
+    between training windows of a target (smaller: more, overlapping windows; small
+    datasets such as NGSIM gain from 1 or 2). Returns a summary dict (model, windows per
+    split, seconds, data_id, per-network training results)."""
     from predictor.persistence import save_model
 
     predictor = make_model(model, seed=seed, **params)
     started = time.perf_counter()
-    windows, masks = split_windows(data, split_seed)
+    windows, masks = split_windows(data, split_seed, stride_steps)
     if not masks["train"].any() or not masks["val"].any():
         raise InputError(f"{data}: the split (seed {split_seed}) leaves no training or no "
                          f"validation window ({len(windows)} windows in all); a dataset "
@@ -63,7 +66,7 @@ def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0
     data_id = dataset_id(data)
     save_model(predictor, out, data_id=data_id, split_seed=split_seed)
     return {"model": model, "out": str(Path(out)), "data_id": data_id,
-            "split_seed": split_seed, "seed": seed,
+            "split_seed": split_seed, "seed": seed, "stride_steps": stride_steps,
             "windows": {k: int(v.sum()) for k, v in masks.items()},
             "windows_s": built - started, "fit_s": fitted - built,
             "history": {k: vars(v) for k, v in predictor.history_.items()}}

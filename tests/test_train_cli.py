@@ -31,7 +31,7 @@ def test_train_writes_a_model_that_reloads(dataset, tmp_path, capsys):
 
     out = tmp_path / "model"
     code = main(["train", "--data", str(dataset), "--out", str(out), "--model", "gru",
-                 "--seed", "2", "--split-seed", "1"])
+                 "--seed", "2", "--split-seed", "1", "--stride", "5"])
     lines = capsys.readouterr().out.splitlines()
     assert code == 0, lines
     assert lines[0].startswith("trained gru on ") and lines[-1] == f"wrote {out}"
