@@ -10,12 +10,16 @@ switchable, :class:`~predictor.preprocess.Preprocessing`). Then
    difference, trained one step ahead and run in closed loop for ``HORIZON`` steps;
 2. the NARX network predicts the next longitudinal difference from the 15 past ones and
    the NAR-predicted yaw rate, heading, speed and longitudinal acceleration;
-3. the Elman RNN (20 units, 15-step memory) predicts the next lateral difference from the
-   past lateral differences, steering wheel angle, yaw rate and heading;
+3. the Elman RNN (20 units, its context warmed up over the 15-step history) predicts the
+   next lateral difference from the previous one and the steering wheel angle, yaw rate
+   and heading differences at the predicted step;
 4. positions are rebuilt by adding the predicted differences to the last actual value.
 
-NARX and RNN are trained series-parallel (true exogenous series and past outputs) and run
-in closed loop on the NAR predictions.
+Training is one step ahead on the history and the true future of every training window
+(HORIZON one-step samples each). NARX and RNN are trained series-parallel (true exogenous
+series and past outputs) and run in closed loop on the NAR predictions. Inference is one
+batched numpy pass (:meth:`PaperPredictor._closed_loop_numpy`, checked against the torch
+modules' rollouts).
 """
 
 from __future__ import annotations
