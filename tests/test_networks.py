@@ -187,3 +187,13 @@ def test_errors(data):
         TrainConfig(max_epochs=0)
     with pytest.raises(ConfigError, match="'use_context' parameter of GRUPredictor"):
         GRUPredictor(use_context="yes").fit(train, val)
+
+
+@pytest.mark.parametrize("pre", [
+    dict(deadband=False), dict(normalise=False), dict(difference=False, deadband=False)])
+def test_each_preprocessing_step_can_be_switched_off(pre, data):
+    from predictor import Preprocessing
+    train, val, test = data
+    model = PaperPredictor(preprocessing=Preprocessing(**pre), train=FAST).fit(train, val)
+    pred = model.predict(test)
+    assert pred.shape == (len(test), HORIZON, 2) and np.isfinite(pred).all()
