@@ -53,3 +53,13 @@ def test_train_errors_are_one_line(dataset, tmp_path, capsys):
     assert code == 2 and err.startswith("error: ") and len(err.splitlines()) == 1
     with pytest.raises(SystemExit):
         main(["train", "--data", str(dataset), "--out", str(tmp_path / "m"), "--model", "x"])
+
+
+def test_evaluate_scores_only_the_test_split_of_the_training_data(dataset, tmp_path):
+    from sim.evaluate import evaluate
+    from sim.train import train
+
+    train(dataset, tmp_path / "m", model="paper", split_seed=2, stride_steps=5)
+    info = evaluate(dataset, tmp_path / "eval", model=tmp_path / "m", n_boot=0)
+    assert info["split"] == "test" and "paper" in info["models"]
+    assert info["model"]["split_seed"] == 2
