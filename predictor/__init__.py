@@ -14,6 +14,7 @@ from .windows import Predictor, Windows, from_host_frame, to_host_frame
 from .split import split_by_scenario
 from .kinematic import BASELINES, CTRA, CTRV, ConstantAcceleration, ConstantVelocity, Kinematic
 from .metrics import score, score_summary
+from .preprocess import Normalizer, Preprocessing, deadband, difference, undifference
 
 __all__ = [
     "ConfigError", "DT_S", "HISTORY", "HORIZON", "INDEX", "InputError", "ModelFolderError",
@@ -24,4 +25,19 @@ __all__ = [
     # estimators of lost BSMs (issue 5)
     "ESTIMATORS", "Estimator", "Kalman", "Linear", "Received", "Reconstruction",
     "ZeroOrderHold", "parse_estimator", "reconstruct",
+    "Normalizer", "Preprocessing", "deadband", "difference", "undifference",
+    "PaperPredictor", "GRUPredictor", "TrainConfig", "save_model", "load_model",
 ]
+
+# The learned predictors need torch (slow to import): loaded on first use.
+_LAZY = {"PaperPredictor": "paper", "GRUPredictor": "sequence", "TrainConfig": "training",
+         "save_model": "persistence", "load_model": "persistence"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

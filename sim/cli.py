@@ -417,6 +417,46 @@ def cmd_reconstruct(args) -> int:
 
 
 # --------------------------------------------------------------------------------------
+# v2v train
+# --------------------------------------------------------------------------------------
+
+def cmd_train(args) -> int:
+    from predictor.errors import PredictorError
+    from sim.train import train
+
+    try:
+        info = train(args.data, args.out, model=args.model, seed=args.seed,
+                     split_seed=args.split_seed, stride_steps=args.stride)
+    except PredictorError as exc:
+        raise CLIError(str(exc)) from None
+    w = info["windows"]
+    print(f"trained {info['model']} on {w['train']} window(s), early-stopped on {w['val']} "
+          f"({w['test']} left for test) in {info['fit_s']:.1f} s")
+    print(f"wrote {info['out']}")
+    return EXIT_OK
+
+
+def _add_train(commands, common) -> None:
+    tr = commands.add_parser(
+        "train", parents=[common], help="train a learned predictor on a dataset",
+        description="Fit a learned predictor on the train split (70%% of the scenarios) of "
+                    "DIR's prediction windows, early-stopping on the validation split; write "
+                    "the model folder MODEL (weights.pt, model.json with the data id and "
+                    "split seed, so 'v2v evaluate' on DIR scores only the test split).")
+    tr.add_argument("--data", required=True, metavar="DIR", help="dataset folder")
+    tr.add_argument("--out", required=True, metavar="MODEL", help="model folder to write")
+    tr.add_argument("--model", choices=("paper", "gru"), default="paper",
+                    help="paper: the paper's NAR/NARX/RNN (default); gru: a GRU sequence model")
+    tr.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    tr.add_argument("--split-seed", type=int, default=0,
+                    help="seed of the scenario split (default 0)")
+    tr.add_argument("--stride", type=int, default=10, metavar="STEPS",
+                    help="steps between a target's training windows (default 10, one a "
+                         "second; 1 or 2 for small data such as NGSIM)")
+    tr.set_defaults(func=cmd_train)
+
+
+# --------------------------------------------------------------------------------------
 # v2v evaluate
 # --------------------------------------------------------------------------------------
 
@@ -617,6 +657,7 @@ def build_parser() -> argparse.ArgumentParser:
     recon.add_argument("--out", required=True, metavar="DIR", help="folder to write")
     recon.set_defaults(func=cmd_reconstruct)
 
+    _add_train(commands, common)
     _add_evaluate(commands, common)
 
     sweep = commands.add_parser(
