@@ -85,7 +85,8 @@ def test_early_stopping_restores_the_best_epoch():
     result = fit_module(net, loss, (torch_x, y), (torch_x, noise), generator=_gen(),
                         config=TrainConfig(lr=0.05, max_epochs=100, patience=3))
     assert result.epochs < 100
-    assert float(loss(net, torch_x, noise)) == pytest.approx(result.val_loss, rel=1e-5)
+    with torch.no_grad():
+        assert float(loss(net, torch_x, noise)) == pytest.approx(result.val_loss, rel=1e-5)
 
 
 @pytest.mark.parametrize("net, args", [
