@@ -23,6 +23,15 @@ open-sky 1-sigma horizontal error of a single-frequency, non-RTK GNSS receiver s
 DSRC on-board units carry (J2735's semi-major axis is a 1-sigma figure). Use a smaller
 value for RTK-grade or smoothed positions (NGSIM's are smoothed video tracks).
 
+Faulty speed sensors. Real BSMs can carry a speed that contradicts their own fixes (an
+NYC pilot sender reports 5.68 m/s throughout while its fixes move at 22 m/s): trusted at
+its quantisation variance, such a speed drags the filter's positions metres behind the
+fixes. :func:`speed_faults` checks each frame's reported speeds over the last 2 s against
+the distance between the fixes (causal); where they disagree beyond the fixes' noise the
+speed is not used as a measurement, the filter restarts once from that frame with the
+speed along the fixes, and positions move by the filter's speed while the speed signal
+reported between frames is the sender's own, held (what its next BSM would say).
+
 Initialisation and outputs. A sender's filter starts at its first used frame with a
 position (measured components taken as they are, the others from wide priors), so the
 CTRA signals are NaN before that. A grid value is the filter's state at the newest used
@@ -55,7 +64,7 @@ from .estimator import Estimator
 from .reception import Frames, TIME_EPS_S
 from .signals import INDEX, SIGNALS
 
-__all__ = ["Kalman", "LSB"]
+__all__ = ["Kalman", "LSB", "speed_faults", "SPEED_CHECK_WINDOW_S"]
 
 _INF = math.inf
 
@@ -75,6 +84,19 @@ _PRIOR_SD = np.array([10.0, 10.0, math.pi, 15.0, math.radians(20.0), 3.0])
 _AUX = ("steering_wheel_deg", "accel_lat_mps2")
 _AUX_IDX = [INDEX[n] for n in _AUX]
 _HEADING = INDEX["heading_deg"]
+_SPEED = INDEX["speed_mps"]
+_SPEED_CORE = _CORE.index("speed_mps")
+#: Column of the filter's tables holding the filter's own speed where the sender's speed
+#: sensor is faulty (:func:`speed_faults`); NaN elsewhere.
+_KIN = len(SIGNALS)
+
+#: Window [s] over which :func:`speed_faults` checks reported speeds against the fixes.
+SPEED_CHECK_WINDOW_S = 2.0
+#: Allowed disagreement of that check, in standard deviations of the two fixes' errors.
+SPEED_CHECK_SIGMAS = 3.0
+#: Allowed disagreement relative to the distance (chord against arc in a turn, the
+#: trapezoid rule against a changing speed).
+SPEED_CHECK_REL = 0.1
 
 class Kalman(Estimator):
     """CTRA extended Kalman filter (see the module docstring).
@@ -140,20 +162,33 @@ class Kalman(Estimator):
         if index.size:
             picked = rows[index]
             block = np.take(post, picked, axis=0)
+            core = block[:, _CORE_IDX]
+            kinematic = block[:, _KIN]
+            faulty = np.isfinite(kinematic)
+            any_faulty = faulty.any()
+            if any_faulty:   # a faulty speed sensor: move by the filter's, report the held
+                reported = core[:, _SPEED_CORE].copy()
+                core[faulty, _SPEED_CORE] = kinematic[faulty]
             with np.errstate(invalid="ignore"):
-                block[:, _CORE_IDX] = predict_mean(block[:, _CORE_IDX] * _CORE_SCALE,
-                                                   age[index]) * _INV_SCALE
-            block[~np.take(heard, picked, axis=0)] = np.nan
-            flat[index] = block
+                core = predict_mean(core * _CORE_SCALE, age[index]) * _INV_SCALE
+            if any_faulty:
+                core[faulty, _SPEED_CORE] = reported[faulty]
+            block[:, _CORE_IDX] = core
+            values = block[:, :len(SIGNALS)]
+            values[~np.take(heard, picked, axis=0)] = np.nan
+            flat[index] = values
         return out
 
     def _filter(self, frames: Frames, smooth: bool):
         """Run the filters over every sender's used frames, frame rank by frame rank.
 
-        Returns two frame-major tables of (n_used * n_senders, len(SIGNALS)) rows (row
-        k * n_senders + s is sender s's k-th used frame): ``post`` the posterior (or, with
-        ``smooth``, smoothed) state in signal units, NaN before the filter starts, and
-        ``heard`` (bool) whether each signal has been heard by then.
+        Returns two frame-major tables of n_used * n_senders rows (row k * n_senders + s
+        is sender s's k-th used frame): ``post`` (len(SIGNALS) + 1 columns) the posterior
+        (or, with ``smooth``, smoothed) state in signal units, NaN before the filter
+        starts, where a frame's reported speed failed :func:`speed_faults` the held
+        reported speed in the speed column and the filter's speed [m/s] in the last
+        column (NaN elsewhere), and ``heard`` (bool, len(SIGNALS) columns) whether each
+        signal has been heard by then.
 
         Components-first layout inside: state (6, S), covariance (6, 6, S), so each
         operation runs on contiguous rows of n_senders values.
@@ -175,6 +210,10 @@ class Kalman(Estimator):
         scale = _CORE_SCALE[:, None]
         inv_scale = _INV_SCALE[:, None]
 
+        faults, chord_v, chord_var, held_v = speed_faults(frames.gen_s, vals, sigma.T ** 2)
+        faults_t = np.ascontiguousarray(faults.T)                             # (K, S)
+        any_faults = bool(faults.any())
+        was_faulty = np.zeros(n_senders, bool)
         x = np.zeros((6, n_senders))
         p = np.zeros((6, 6, n_senders))
         started = np.zeros(n_senders, bool)
@@ -183,7 +222,8 @@ class Kalman(Estimator):
         pa = np.zeros((2, n_senders))
         started_a = np.zeros((2, n_senders), bool)
         heard = np.zeros((n_sig, n_senders), bool)
-        post_t = np.empty((n_used, n_senders, n_sig))
+        post_t = np.empty((n_used, n_senders, n_sig + 1))
+        post_t[:, :, _KIN] = np.nan
         heard_t = np.empty((n_used, n_senders, n_sig), bool)
         row = np.empty((n_sig, n_senders))
         if smooth:
@@ -208,6 +248,11 @@ class Kalman(Estimator):
             present = np.isfinite(g)
             have8 = np.isfinite(v_k) & present
             have = have8[_CORE_IDX]
+            if any_faults:
+                faulty = faults_t[k]
+                have[3] &= ~faulty
+                restart = faulty & ~was_faulty & started & present
+                was_faulty = np.where(present, faulty, was_faulty)
             step = started & present
             dt = np.where(step, g - g_last, 0.0)
             # Predict (rows not stepping have dt = 0: F = I, Q = 0). F = I + sparse entries.
@@ -257,6 +302,19 @@ class Kalman(Estimator):
                 x[:, start] = np.where(hv, z[:, start], 0.0)
                 p[:, :, start] = eye * np.where(hv, r[:, start], prior_var)[None, :, :]
                 started |= start
+            if any_faults and restart.any():
+                # The speed sensor was just found faulty: what the filter built on it is
+                # wrong, so restart from this frame with the speed along the fixes.
+                restart &= have[0] & have[1]
+                hv = have[:, restart]
+                zr = np.where(hv, z[:, restart], x[:, restart])
+                zr[3] = chord_v[restart, k]
+                var = np.where(hv, r[:, restart], prior_var)
+                var[3] = chord_var[restart, k]
+                x[:, restart] = zr
+                p[:, :, restart] = eye * var[None, :, :]
+                if smooth:
+                    stepped[k] &= ~restart
             g_last = np.where(step | start, g, g_last)
             # Aux random walks: predict from the previous used frame, update if measured.
             have_a = have8[_AUX_IDX]
@@ -278,7 +336,10 @@ class Kalman(Estimator):
             heard |= have8
             row[_CORE_IDX] = np.where(started, x * inv_scale, np.nan)
             row[_AUX_IDX] = np.where(started_a, xa, np.nan)
-            post_t[k] = row.T
+            post_t[k, :, :n_sig] = row.T
+            if any_faults and faulty.any():
+                post_t[k, faulty, _KIN] = row[_SPEED, faulty]
+                post_t[k, faulty, _SPEED] = held_v[faulty, k]
             heard_t[k] = heard.T
             if smooth:
                 post[k] = np.where(started, x, np.nan)
@@ -290,8 +351,82 @@ class Kalman(Estimator):
                                 post_a, keep_pa, keep_ppa, stepped_a)
             post_t[:, :, _CORE_IDX] = post.transpose(0, 2, 1) * _INV_SCALE
             post_t[:, :, _AUX_IDX] = post_a.transpose(0, 2, 1)
-        shape = (n_used * n_senders, n_sig)
-        return post_t.reshape(shape), heard_t.reshape(shape)
+            if any_faults:
+                post_t[:, :, _KIN] = np.where(faults_t, post_t[:, :, _SPEED], np.nan)
+                post_t[:, :, _SPEED] = np.where(faults_t, held_v.T, post_t[:, :, _SPEED])
+        return (post_t.reshape(n_used * n_senders, n_sig + 1),
+                heard_t.reshape(n_used * n_senders, n_sig))
+
+
+def speed_faults(gen_s: np.ndarray, values: np.ndarray, pos_var_m2: np.ndarray,
+                 window_s: float = SPEED_CHECK_WINDOW_S):
+    """Frames whose reported speed disagrees with the sender's own position fixes.
+
+    A real speed field can be wrong while the fixes are right (one NYC pilot sender
+    reports a constant 5.68 m/s at 22 m/s; another 0 m/s while it moves): a filter that
+    trusts such a speed (its variance is the quantisation's) lets the positions lag the
+    fixes by metres. For each frame k the check takes j, the sender's earliest used frame
+    at most ``window_s`` older, and compares the distance between the two fixes, D, with
+    the distance the reported speeds cover from j to k (trapezoid rule), I: frame k is
+    faulty iff ``|D - I| > 3 sqrt(var_j + var_k) + 0.1 max(D, I)``
+    (:data:`SPEED_CHECK_SIGMAS`, :data:`SPEED_CHECK_REL`). Causal (frames up to k only);
+    a missing position or speed is held from the sender's previous frame that has one.
+
+    Args:
+        gen_s: (n_senders, n_used) gen times [s], increasing per sender, NaN padding.
+        values: (n_senders, n_used, len(SIGNALS)) the frames' values (NaN unavailable).
+        pos_var_m2: (n_senders, n_used) variance [m^2] of each fix's position error.
+        window_s: the check's window [s].
+
+    Returns:
+        (faulty (n_senders, n_used) bool, the chord speed D / (t_k - t_j) [m/s], its
+        variance (var_j + var_k) / (t_k - t_j)^2 [m^2/s^2], the reported speed held
+        [m/s]), the last three (n_senders, n_used) float64 (NaN where not defined).
+    """
+    n_senders, n_used = gen_s.shape
+    valid = np.isfinite(gen_s)
+    cols = values[:, :, [INDEX["x_m"], INDEX["y_m"], _SPEED]]
+    have = np.isfinite(cols) & valid[:, :, None]
+    if not have[valid].all():
+        at = np.where(have, np.arange(n_used)[None, :, None], -1)
+        at = np.maximum.accumulate(at, axis=1)
+        rows = np.arange(n_senders)[:, None, None]
+        held = cols[rows, np.maximum(at, 0), np.arange(3)]
+        held[at < 0] = np.nan
+        cols = held
+    px, py, speed = cols[:, :, 0], cols[:, :, 1], cols[:, :, 2]
+    faulty = np.zeros((n_senders, n_used), bool)
+    nan = np.full((n_senders, n_used), np.nan)
+    if n_used < 2 or not valid.any():
+        return faulty, nan, nan.copy(), speed
+    # j: one searchsorted over every sender's times laid end to end (padding at each
+    # row's end, before the next row).
+    g0 = np.nanmin(gen_s)
+    span = np.nanmax(gen_s) - g0
+    stride = span + 4.0 * window_s + 1.0
+    offset = (np.arange(n_senders) * stride)[:, None]
+    keys = np.where(valid, gen_s - g0, span + 2.0 * window_s) + offset
+    query = np.where(valid, gen_s - g0 - window_s - 1e-9, 0.0) + offset
+    j = np.searchsorted(keys.ravel(), query.ravel()).reshape(n_senders, n_used)
+    j -= np.arange(n_senders)[:, None] * n_used
+    j = np.minimum(j, np.arange(n_used)[None, :])
+    # Distance the reported speeds cover, cumulative along each sender's frames.
+    seg = 0.5 * (speed[:, 1:] + speed[:, :-1]) * np.diff(gen_s, axis=1)
+    cum = np.zeros((n_senders, n_used))
+    np.cumsum(np.nan_to_num(seg), axis=1, out=cum[:, 1:])
+    rows = np.arange(n_senders)[:, None]
+    covered = cum - cum[rows, j]
+    dist = np.hypot(px - px[rows, j], py - py[rows, j])
+    span_s = gen_s - gen_s[rows, j]
+    var = pos_var_m2 + pos_var_m2[rows, j]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        gate = SPEED_CHECK_SIGMAS * np.sqrt(var) + SPEED_CHECK_REL * np.maximum(dist, covered)
+        faulty = (span_s > 0) & (np.abs(dist - covered) > gate)
+        known = np.isfinite(speed) & np.isfinite(speed[rows, j])
+        faulty &= known & np.isfinite(dist)
+        chord = np.where(faulty, dist / span_s, np.nan)
+        chord_var = np.where(faulty, var / span_s ** 2, np.nan)
+    return faulty, chord, chord_var, speed
 
 
 def _aux_dt(gen: np.ndarray, k: int) -> np.ndarray:
