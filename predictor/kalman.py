@@ -93,7 +93,7 @@ _KIN = len(SIGNALS)
 #: Window [s] over which :func:`speed_faults` checks reported speeds against the fixes.
 SPEED_CHECK_WINDOW_S = 2.0
 #: Allowed disagreement of that check, in standard deviations of the two fixes' errors.
-SPEED_CHECK_SIGMAS = 3.0
+SPEED_CHECK_SIGMAS = 5.0
 #: Allowed disagreement relative to the distance (chord against arc in a turn, the
 #: trapezoid rule against a changing speed).
 SPEED_CHECK_REL = 0.1
@@ -368,7 +368,7 @@ def speed_faults(gen_s: np.ndarray, values: np.ndarray, pos_var_m2: np.ndarray,
     fixes by metres. For each frame k the check takes j, the sender's earliest used frame
     at most ``window_s`` older, and compares the distance between the two fixes, D, with
     the distance the reported speeds cover from j to k (trapezoid rule), I: frame k is
-    faulty iff ``|D - I| > 3 sqrt(var_j + var_k) + 0.1 max(D, I)``
+    faulty iff ``|D - I| > 5 sqrt(var_j + var_k) + 0.1 max(D, I)``
     (:data:`SPEED_CHECK_SIGMAS`, :data:`SPEED_CHECK_REL`). Causal (frames up to k only);
     a missing position or speed is held from the sender's previous frame that has one.
 

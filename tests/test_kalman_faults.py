@@ -66,8 +66,8 @@ def test_consistent_speed_is_untouched():
 def test_faults_flag_a_stuck_sensor_after_the_window_only():
     t, values = straight(60, 22.0, 5.68)
     faults, chord, chord_var, held = speed_faults(t[None], values[None], np.full((1, 60), 2.25))
-    # |D - I| = 16.3 m/s * dt exceeds 3 * sqrt(4.5) + 0.1 * D from about 0.5 s on.
-    assert faults[0, t > 0.6].all()
+    # |D - I| = 16.3 m/s * dt exceeds 5 * sqrt(4.5) + 0.1 * D from about 0.8 s on.
+    assert faults[0, t > 0.9].all()
     assert not faults[0, 0]
     np.testing.assert_allclose(chord[0, faults[0]], 22.0, rtol=1e-9)
     assert (chord_var[0, faults[0]] > 0).all()
@@ -83,7 +83,7 @@ def test_faults_are_causal():
     a = speed_faults(t[None], values[None], var)[0]
     b = speed_faults(t[None], later[None], var)[0]
     np.testing.assert_array_equal(a[0, :40], b[0, :40])
-    assert b[0, 45:].all()
+    assert b[0, 52:].all()
 
 
 @settings(max_examples=30, deadline=None)
