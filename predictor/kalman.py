@@ -143,14 +143,13 @@ class Kalman(Estimator):
         last = np.maximum(frames.last, 0)
         senders = np.arange(n_senders)[:, None]
         rows = (last * n_senders + senders).ravel()           # into the (K * S) tables
-        own_rows = (senders * n_used + last).ravel()          # into frames.values
         age = frames.age_s().ravel()
         known = (frames.last >= 0).ravel()
         at_frame = known & (np.abs(age) <= TIME_EPS_S)
         flat = out.reshape(n_senders * n_steps, len(SIGNALS))
         # At a frame's own time: its values as received; what it lacks from the filter.
         index = np.flatnonzero(at_frame)
-        block = np.take(frames.values.reshape(-1, len(SIGNALS)), own_rows[index], axis=0)
+        block = frames.values[index // n_steps, last.ravel()[index]]
         lacks = np.isnan(block)
         if lacks.any():
             which = np.nonzero(lacks)
@@ -381,8 +380,34 @@ def speed_faults(gen_s: np.ndarray, values: np.ndarray, pos_var_m2: np.ndarray,
     Returns:
         (faulty (n_senders, n_used) bool, the chord speed D / (t_k - t_j) [m/s], its
         variance (var_j + var_k) / (t_k - t_j)^2 [m^2/s^2], the reported speed held
-        [m/s]), the last three (n_senders, n_used) float64 (NaN where not defined).
+        [m/s]), the last three (n_senders, n_used) float64 valid where ``faulty`` (NaN
+        elsewhere), or all three None when no frame is faulty.
+
+    Senders are checked in blocks of :data:`_FAULT_BLOCK` (independent of each other),
+    so the temporaries stay in cache.
     """
+    n_senders, n_used = gen_s.shape
+    faulty = np.zeros((n_senders, n_used), bool)
+    found = []
+    for lo in range(0, n_senders, _FAULT_BLOCK):
+        hi = min(lo + _FAULT_BLOCK, n_senders)
+        part = _speed_faults_block(gen_s[lo:hi], values[lo:hi], pos_var_m2[lo:hi], window_s)
+        if part is not None:
+            faulty[lo:hi] = part[0]
+            found.append((lo, hi, part))
+    if not found:
+        return faulty, None, None, None
+    chord, chord_var, held = (np.full((n_senders, n_used), np.nan) for _ in range(3))
+    for lo, hi, (_, c, cv, h) in found:
+        chord[lo:hi], chord_var[lo:hi], held[lo:hi] = c, cv, h
+    return faulty, chord, chord_var, held
+
+
+_FAULT_BLOCK = 32
+
+
+def _speed_faults_block(gen_s, values, pos_var_m2, window_s):
+    """:func:`speed_faults` of a block of senders: None when none is faulty."""
     n_senders, n_used = gen_s.shape
     valid = np.isfinite(gen_s)
     cols = values[:, :, [INDEX["x_m"], INDEX["y_m"], _SPEED]]
@@ -395,10 +420,8 @@ def speed_faults(gen_s: np.ndarray, values: np.ndarray, pos_var_m2: np.ndarray,
         held[at < 0] = np.nan
         cols = held
     px, py, speed = cols[:, :, 0], cols[:, :, 1], cols[:, :, 2]
-    faulty = np.zeros((n_senders, n_used), bool)
-    nan = np.full((n_senders, n_used), np.nan)
     if n_used < 2 or not valid.any():
-        return faulty, nan, nan.copy(), speed
+        return None
     # j: one searchsorted over every sender's times laid end to end (padding at each
     # row's end, before the next row).
     g0 = np.nanmin(gen_s)
@@ -424,6 +447,8 @@ def speed_faults(gen_s: np.ndarray, values: np.ndarray, pos_var_m2: np.ndarray,
         faulty = (span_s > 0) & (np.abs(dist - covered) > gate)
         known = np.isfinite(speed) & np.isfinite(speed[rows, j])
         faulty &= known & np.isfinite(dist)
+        if not faulty.any():
+            return None
         chord = np.where(faulty, dist / span_s, np.nan)
         chord_var = np.where(faulty, var / span_s ** 2, np.nan)
     return faulty, chord, chord_var, speed

@@ -60,7 +60,7 @@ def test_zero_speed_while_moving_is_caught():
 def test_consistent_speed_is_untouched():
     t, values = straight(80, 20.0, 20.0)
     faults, chord, _, _ = speed_faults(t[None], values[None], np.full((1, 80), 2.25))
-    assert not faults.any() and np.isnan(chord).all()
+    assert not faults.any() and chord is None
 
 
 def test_faults_flag_a_stuck_sensor_after_the_window_only():
