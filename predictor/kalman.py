@@ -139,27 +139,42 @@ class Kalman(Estimator):
         out = np.full((n_senders, n_steps, len(SIGNALS)), np.nan)
         if n_used == 0:
             return out
-        post, heard = self._filter(frames, smooth=frames.mode == "offline")
         last = np.maximum(frames.last, 0)
         senders = np.arange(n_senders)[:, None]
-        rows = (last * n_senders + senders).ravel()           # into the (K * S) tables
+        rows = (last * n_senders + senders).ravel()           # into frame-major (k, s)
         age = frames.age_s().ravel()
         known = (frames.last >= 0).ravel()
         at_frame = known & (np.abs(age) <= TIME_EPS_S)
         flat = out.reshape(n_senders * n_steps, len(SIGNALS))
         # At a frame's own time: its values as received; what it lacks from the filter.
-        index = np.flatnonzero(at_frame)
-        block = frames.values[index // n_steps, last.ravel()[index]]
-        lacks = np.isnan(block)
-        if lacks.any():
-            which = np.nonzero(lacks)
-            picked = rows[index[which[0]]]
-            block[which] = np.where(heard[picked, which[1]], post[picked, which[1]], np.nan)
-        flat[index] = block
+        # Every step first gets its newest frame's row (one gather, in sender order);
+        # steps between frames are overwritten below, steps before any frame reset.
+        values = frames.values
+        if values.flags.c_contiguous:
+            own = (senders * n_used + last).ravel()
+            np.take(values.reshape(-1, len(SIGNALS)), own, axis=0, out=flat)
+        else:
+            flat[:] = values[np.repeat(np.arange(n_senders), n_steps), last.ravel()]
+        if not known.all():
+            flat[~known] = np.nan
+        lacks = np.isnan(flat) & at_frame[:, None]
+        which = np.nonzero(lacks) if lacks.any() else None
+        between = np.flatnonzero(known & ~at_frame)
+        # The filter keeps only the frames some step needs: those a gap follows and
+        # those lacking a signal at their own step (a third of them at 30 % loss).
+        need = np.zeros(n_used * n_senders, bool)
+        need[rows[between]] = True
+        if which is not None:
+            need[rows[which[0]]] = True
+        slot = np.cumsum(need) - 1                            # frame-major row -> table row
+        post, heard = self._filter(frames, frames.mode == "offline", need)
+        if which is not None:
+            picked = slot[rows[which[0]]]
+            flat[which] = np.where(heard[picked, which[1]], post[picked, which[1]], np.nan)
         # Between frames: the filter's state predicted to the grid time.
-        index = np.flatnonzero(known & ~at_frame)
+        index = between
         if index.size:
-            picked = rows[index]
+            picked = slot[rows[index]]
             block = np.take(post, picked, axis=0)
             core = block[:, _CORE_IDX]
             kinematic = block[:, _KIN]
@@ -178,11 +193,12 @@ class Kalman(Estimator):
             flat[index] = values
         return out
 
-    def _filter(self, frames: Frames, smooth: bool):
+    def _filter(self, frames: Frames, smooth: bool, need: np.ndarray):
         """Run the filters over every sender's used frames, frame rank by frame rank.
 
-        Returns two frame-major tables of n_used * n_senders rows (row k * n_senders + s
-        is sender s's k-th used frame): ``post`` (len(SIGNALS) + 1 columns) the posterior
+        ``need`` (n_used * n_senders,) bool marks the frames wanted, frame-major (entry
+        k * n_senders + s is sender s's k-th used frame). Returns two tables with a row
+        per wanted frame, in that order: ``post`` (len(SIGNALS) + 1 columns) the posterior
         (or, with ``smooth``, smoothed) state in signal units, NaN before the filter
         starts, where a frame's reported speed failed :func:`speed_faults` the held
         reported speed in the speed column and the filter's speed [m/s] in the last
@@ -221,9 +237,12 @@ class Kalman(Estimator):
         pa = np.zeros((2, n_senders))
         started_a = np.zeros((2, n_senders), bool)
         heard = np.zeros((n_sig, n_senders), bool)
-        post_t = np.empty((n_used, n_senders, n_sig + 1))
-        post_t[:, :, _KIN] = np.nan
-        heard_t = np.empty((n_used, n_senders, n_sig), bool)
+        order = np.flatnonzero(need)
+        bounds = np.searchsorted(order, np.arange(n_used + 1) * n_senders)
+        n_need = order.size
+        post_t = np.empty((n_need, n_sig + 1))
+        post_t[:, _KIN] = np.nan
+        heard_t = np.empty((n_need, n_sig), bool)
         row = np.empty((n_sig, n_senders))
         if smooth:
             post = np.full((n_used, 6, n_senders), np.nan)
@@ -335,11 +354,17 @@ class Kalman(Estimator):
             heard |= have8
             row[_CORE_IDX] = np.where(started, x * inv_scale, np.nan)
             row[_AUX_IDX] = np.where(started_a, xa, np.nan)
-            post_t[k, :, :n_sig] = row.T
-            if any_faults and faulty.any():
-                post_t[k, faulty, _KIN] = row[_SPEED, faulty]
-                post_t[k, faulty, _SPEED] = held_v[faulty, k]
-            heard_t[k] = heard.T
+            b0, b1 = bounds[k], bounds[k + 1]
+            if b1 > b0:
+                sel = order[b0:b1] - k * n_senders
+                post_t[b0:b1, :n_sig] = row[:, sel].T
+                heard_t[b0:b1] = heard[:, sel].T
+                if any_faults:
+                    fs = faulty[sel]
+                    if fs.any():
+                        block = post_t[b0:b1]
+                        block[fs, _KIN] = row[_SPEED, sel[fs]]
+                        block[fs, _SPEED] = held_v[sel[fs], k]
             if smooth:
                 post[k] = np.where(started, x, np.nan)
                 post_a[k] = row[_AUX_IDX]
@@ -348,13 +373,14 @@ class Kalman(Estimator):
         if smooth:
             post, post_a = _rts(post, keep_p, keep_prior, keep_pp, keep_j, stepped,
                                 post_a, keep_pa, keep_ppa, stepped_a)
-            post_t[:, :, _CORE_IDX] = post.transpose(0, 2, 1) * _INV_SCALE
-            post_t[:, :, _AUX_IDX] = post_a.transpose(0, 2, 1)
+            kk, ss = np.divmod(order, n_senders)
+            post_t[:, _CORE_IDX] = post[kk, :, ss] * _INV_SCALE
+            post_t[:, _AUX_IDX] = post_a[kk, :, ss]
             if any_faults:
-                post_t[:, :, _KIN] = np.where(faults_t, post_t[:, :, _SPEED], np.nan)
-                post_t[:, :, _SPEED] = np.where(faults_t, held_v.T, post_t[:, :, _SPEED])
-        return (post_t.reshape(n_used * n_senders, n_sig + 1),
-                heard_t.reshape(n_used * n_senders, n_sig))
+                fs = faults_t[kk, ss]
+                post_t[:, _KIN] = np.where(fs, post_t[:, _SPEED], np.nan)
+                post_t[:, _SPEED] = np.where(fs, held_v[ss, kk], post_t[:, _SPEED])
+        return post_t, heard_t
 
 
 def speed_faults(gen_s: np.ndarray, values: np.ndarray, pos_var_m2: np.ndarray,
