@@ -30,7 +30,9 @@ fixes. :func:`speed_faults` checks each frame's reported speeds over the last 2 
 the distance between the fixes (causal); where they disagree beyond the fixes' noise the
 speed is not used as a measurement, the filter restarts once from that frame with the
 speed along the fixes, and positions move by the filter's speed while the speed signal
-reported between frames is the sender's own, held (what its next BSM would say).
+reported between frames is the sender's own, held (what its next BSM would say). Limit:
+a fix that jumps by more than the gate (~11 m at 1.5 m sigma) with a right speed is
+taken for a speed fault too (for up to 2 s, until the jump leaves the window).
 
 Initialisation and outputs. A sender's filter starts at its first used frame with a
 position (measured components taken as they are, the others from wide priors), so the
