@@ -138,9 +138,9 @@ class Kalman(Estimator):
     def estimate(self, frames: Frames) -> np.ndarray:
         n_senders, n_steps = frames.shape
         n_used = frames.gen_s.shape[1]
-        out = np.full((n_senders, n_steps, len(SIGNALS)), np.nan)
         if n_used == 0:
-            return out
+            return np.full((n_senders, n_steps, len(SIGNALS)), np.nan)
+        out = np.empty((n_senders, n_steps, len(SIGNALS)))     # every row written below
         last = np.maximum(frames.last, 0)
         senders = np.arange(n_senders)[:, None]
         rows = (last * n_senders + senders).ravel()           # into frame-major (k, s)
@@ -173,9 +173,10 @@ class Kalman(Estimator):
         if which is not None:
             picked = slot[rows[which[0]]]
             flat[which] = np.where(heard[picked, which[1]], post[picked, which[1]], np.nan)
-        # Between frames: the filter's state predicted to the grid time.
-        index = between
-        if index.size:
+        # Between frames: the filter's state predicted to the grid time, in chunks of
+        # steps (the prediction's temporaries stay in cache).
+        for lo in range(0, between.size, _STEP_CHUNK):
+            index = between[lo:lo + _STEP_CHUNK]
             picked = slot[rows[index]]
             block = np.take(post, picked, axis=0)
             core = block[:, _CORE_IDX]
@@ -432,6 +433,8 @@ def speed_faults(gen_s: np.ndarray, values: np.ndarray, pos_var_m2: np.ndarray,
 
 
 _FAULT_BLOCK = 32
+#: Grid steps between frames predicted at once.
+_STEP_CHUNK = 1 << 15
 
 
 def _speed_faults_block(gen_s, values, pos_var_m2, window_s):
