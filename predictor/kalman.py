@@ -141,43 +141,52 @@ class Kalman(Estimator):
         if n_used == 0:
             return np.full((n_senders, n_steps, len(SIGNALS)), np.nan)
         out = np.empty((n_senders, n_steps, len(SIGNALS)))     # every row written below
-        last = np.maximum(frames.last, 0)
-        senders = np.arange(n_senders)[:, None]
-        rows = (last * n_senders + senders).ravel()           # into frame-major (k, s)
-        age = frames.age_s().ravel()
-        known = (frames.last >= 0).ravel()
-        at_frame = known & (np.abs(age) <= TIME_EPS_S)
-        flat = out.reshape(n_senders * n_steps, len(SIGNALS))
-        # At a frame's own time: its values as received; what it lacks from the filter.
-        # Every step first gets its newest frame's row (one gather, in sender order);
-        # steps between frames are overwritten below, steps before any frame reset.
         values = frames.values
-        if values.flags.c_contiguous:
-            own = (senders * n_used + last).ravel()
-            np.take(values.reshape(-1, len(SIGNALS)), own, axis=0, out=flat)
-        else:
-            flat[:] = values[np.repeat(np.arange(n_senders), n_steps), last.ravel()]
-        if not known.all():
-            flat[~known] = np.nan
-        lacks = np.isnan(flat) & at_frame[:, None]
-        which = np.nonzero(lacks) if lacks.any() else None
-        between = np.flatnonzero(known & ~at_frame)
-        # The filter keeps only the frames some step needs: those a gap follows and
-        # those lacking a signal at their own step (a third of them at 30 % loss).
+        table = values.reshape(-1, len(SIGNALS)) if values.flags.c_contiguous else None
+        age_all = frames.age_s()
         need = np.zeros(n_used * n_senders, bool)
-        need[rows[between]] = True
-        if which is not None:
-            need[rows[which[0]]] = True
-        slot = np.cumsum(need) - 1                            # frame-major row -> table row
+        # Pass 1, in blocks of senders (temporaries in cache). At a frame's own time: its
+        # values as received; every step first gets its newest frame's row (one gather,
+        # in sender order); steps between frames are overwritten in pass 2, steps before
+        # any frame reset. Marks the frames some step needs from the filter: those a gap
+        # follows and those lacking a signal at their own step.
+        width = max(1, _STEP_CHUNK // max(n_steps, 1))
+        blocks = []
+        for lo in range(0, n_senders, width):
+            hi = min(lo + width, n_senders)
+            senders = np.arange(lo, hi)[:, None]
+            last = frames.last[lo:hi]
+            known = (last >= 0).ravel()
+            last = np.maximum(last, 0)
+            age = age_all[lo:hi].ravel()
+            at_frame = known & (np.abs(age) <= TIME_EPS_S)
+            flat = out[lo:hi].reshape(-1, len(SIGNALS))
+            if table is not None:
+                np.take(table, (senders * n_used + last).ravel(), axis=0, out=flat)
+            else:
+                flat[:] = values[np.repeat(senders.ravel(), n_steps), last.ravel()]
+            if not known.all():
+                flat[~known] = np.nan
+            rows = (last * n_senders + senders).ravel()          # frame-major (k, s)
+            lacks = np.isnan(flat) & at_frame[:, None]
+            which = np.nonzero(lacks) if lacks.any() else None
+            if which is not None:
+                need[rows[which[0]]] = True
+            between = np.flatnonzero(known & ~at_frame)
+            need[rows[between]] = True
+            blocks.append((flat, which, rows, between, age))
         post, heard = self._filter(frames, frames.mode == "offline", need)
-        if which is not None:
-            picked = slot[rows[which[0]]]
-            flat[which] = np.where(heard[picked, which[1]], post[picked, which[1]], np.nan)
-        # Between frames: the filter's state predicted to the grid time, in chunks of
-        # steps (the prediction's temporaries stay in cache).
-        for lo in range(0, between.size, _STEP_CHUNK):
-            index = between[lo:lo + _STEP_CHUNK]
-            picked = slot[rows[index]]
+        slot = np.cumsum(need) - 1                            # frame-major row -> table row
+        # Pass 2: what a frame lacks from the filter; between frames, the filter's state
+        # predicted to the grid time.
+        for flat, which, rows, between, age in blocks:
+            if which is not None:
+                picked = slot[rows[which[0]]]
+                flat[which] = np.where(heard[picked, which[1]], post[picked, which[1]],
+                                       np.nan)
+            if not between.size:
+                continue
+            picked = slot[rows[between]]
             block = np.take(post, picked, axis=0)
             core = block[:, _CORE_IDX]
             kinematic = block[:, _KIN]
@@ -187,13 +196,13 @@ class Kalman(Estimator):
                 reported = core[:, _SPEED_CORE].copy()
                 core[faulty, _SPEED_CORE] = kinematic[faulty]
             with np.errstate(invalid="ignore"):
-                core = predict_mean(core * _CORE_SCALE, age[index]) * _INV_SCALE
+                core = predict_mean(core * _CORE_SCALE, age[between]) * _INV_SCALE
             if any_faulty:
                 core[faulty, _SPEED_CORE] = reported[faulty]
             block[:, _CORE_IDX] = core
-            values = block[:, :len(SIGNALS)]
-            values[~np.take(heard, picked, axis=0)] = np.nan
-            flat[index] = values
+            block = block[:, :len(SIGNALS)]
+            block[~np.take(heard, picked, axis=0)] = np.nan
+            flat[between] = block
         return out
 
     def _filter(self, frames: Frames, smooth: bool, need: np.ndarray):
@@ -433,7 +442,7 @@ def speed_faults(gen_s: np.ndarray, values: np.ndarray, pos_var_m2: np.ndarray,
 
 
 _FAULT_BLOCK = 32
-#: Grid steps between frames predicted at once.
+#: Grid steps the output passes of :meth:`Kalman.estimate` handle at once.
 _STEP_CHUNK = 1 << 15
 
 
