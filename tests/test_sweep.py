@@ -39,8 +39,10 @@ def test_the_default_sweep_is_the_issues_grid():
                                      ("gilbert-elliott", 8.0)]
     assert c.estimators == ("zoh", "linear", "kalman") and len(c.seeds) == 5
     assert c.predictors == ("paper", "gru", "kinematic", "ctra")
-    # one ideal-channel unit per seed, then every model x non-zero rate x seed
-    assert len(units(c)) == 5 + 3 * 8 * 5
+    # one ideal-channel unit per seed, then every model x non-zero rate x seed, less the
+    # one point no loss process has: a mean burst of 3 at 80 % loss (at most 75 %)
+    assert c.infeasible() == [("gilbert-elliott", 3.0, 0.8)]
+    assert len(units(c)) == 5 + (3 * 8 - 1) * 5
 
 
 @pytest.mark.parametrize("text, message", [

@@ -73,13 +73,15 @@ class Unit:
 
 
 def units(config: SweepConfig) -> list[Unit]:
-    """Every unit of ``config``, in a fixed order (ideal channel first)."""
+    """Every unit of ``config``, in a fixed order (ideal channel first), less the
+    infeasible grid points (:meth:`SweepConfig.infeasible`)."""
     out = []
     if 0.0 in config.drop_rates:
         out += [Unit("none", None, 0.0, seed) for seed in config.seeds]
+    skip = set(config.infeasible())
     for family, burst in config.drop_model_params():
         for rate in config.drop_rates:
-            if rate != 0.0:
+            if rate != 0.0 and (family, burst, rate) not in skip:
                 out += [Unit(family, burst, float(rate), seed) for seed in config.seeds]
     return out
 

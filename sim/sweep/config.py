@@ -83,6 +83,15 @@ class SweepConfig:
         """(family, burst) of each drop model (burst None for Bernoulli)."""
         return [_parse_model(spec) for spec in self.drop_models]
 
+    def infeasible(self) -> list[tuple[str, float, float]]:
+        """(family, burst, rate) of the grid points no loss process can have: a mean loss
+        run of B frames at a loss rate L leaves reception runs of B (1 - L) / L frames on
+        average, which must be at least 1, so L <= B / (B + 1) (burst 3: 0.75). The sweep
+        skips them and says so in meta.json and the report."""
+        return [(family, burst, rate) for family, burst in self.drop_model_params()
+                for rate in self.drop_rates
+                if burst is not None and rate > 0 and rate / (1.0 - rate) > burst * (1 + 1e-12)]
+
 
 def _parse_model(spec: str) -> tuple[str, float | None]:
     name, _, params = spec.partition(":")

@@ -101,14 +101,21 @@ def _synthetic_folder(config: SweepConfig, log) -> Path:
     return folder
 
 
+#: The modules a trained model depends on (a change of any of them retrains), and those
+#: that make its training windows.
+_MODEL_CODE = ("predictor/signals.py", "predictor/windows.py", "predictor/preprocess.py",
+               "predictor/networks.py", "predictor/training.py", "predictor/paper.py",
+               "predictor/sequence.py", "predictor/persistence.py", "predictor/split.py",
+               "sim/windows.py", "sim/train.py")
+
+
 def _code_hash() -> str:
-    """Hash of the predictor package's source: a change of the models retrains them."""
-    import predictor
+    """Hash of the source the learned models depend on: a change of it retrains them."""
+    root = Path(__file__).resolve().parents[2]
     h = hashlib.sha256()
-    root = Path(predictor.__file__).parent
-    for path in sorted(root.glob("*.py")):
-        h.update(path.name.encode())
-        h.update(path.read_bytes())
+    for name in _MODEL_CODE:
+        h.update(name.encode())
+        h.update((root / name).read_bytes())
     return h.hexdigest()[:16]
 
 

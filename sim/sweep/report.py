@@ -162,6 +162,15 @@ def _img(path: Path | None) -> str:
            f"<figcaption>{html.escape(path.name)}</figcaption></figure>"
 
 
+def _skipped(meta: dict) -> str:
+    items = meta.get("skipped") or []
+    if not items:
+        return ""
+    lines = "".join(f"<li>{html.escape(i['drop_model'])} (burst {i['burst']:g}) at "
+                    f"{i['drop_rate']:.0%}: {html.escape(i['why'])}</li>" for i in items)
+    return f"<p>Grid points no loss process can have, skipped:</p><ul>{lines}</ul>"
+
+
 def write_report(out: str | Path, config, prepared) -> Path:
     """Figures and ``report.html`` in ``out`` from its ``results.parquet``."""
     out = Path(out)
@@ -201,6 +210,7 @@ data {html.escape(meta['data_id'][:16])}, seeds {html.escape(str(meta['seeds']))
 commit {html.escape(str(meta['git_commit']))}. Every cell: scenario truth, real UPER BSM bytes,
 the SimPy channel with the drop model, the host's decode, the estimator, the predictor, the
 error against the truth in the host frame. Values: the mean over seeds (their range).</p>
+{_skipped(meta)}
 <h2>P90 of the 1 s error</h2>
 {''.join(table)}
 {''.join(_img(p) for p in figures)}

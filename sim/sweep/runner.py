@@ -135,7 +135,14 @@ def run_sweep(config: SweepConfig, out: str | Path, *, workers: int | None = Non
     all_units = units(config)
     store.write_meta({"data": prepared.dataset, "data_id": prepared.data_id,
                       "test_scenarios": len(prepared.test_ids), "model_ids": prepared.model_ids,
-                      "seeds": list(config.seeds), "units": len(all_units)})
+                      "seeds": list(config.seeds), "units": len(all_units),
+                      "skipped": [{"drop_model": f, "burst": b, "drop_rate": r,
+                                   "why": f"a mean burst of {b:g} frames allows a loss rate "
+                                          f"of at most {b / (b + 1):.3g}"}
+                                  for f, b, r in config.infeasible()]})
+    for f, b, r in config.infeasible():
+        say(f"skipping {f} with burst {b:g} at drop rate {r:g}: a mean burst of {b:g} frames "
+            f"allows a loss rate of at most {b / (b + 1):.3g}")
     todo = [u for u in all_units if not store.done(u)]
     workers = workers or os.cpu_count() or 1
     say(f"{len(all_units)} units ({len(all_units) - len(todo)} done before), "
