@@ -38,12 +38,14 @@ def main(argv=None) -> int:
     parser.add_argument("--skip-full", action="store_true",
                         help="only the speed-up (reuses a warm model cache)")
     parser.add_argument("--keep", help="keep the full sweep's folder here")
+    parser.add_argument("--cache", help="model cache to use (default: a fresh one, so that "
+                                        "training is timed)")
     args = parser.parse_args(argv)
     work = Path(tempfile.mkdtemp(prefix="v2v-bench-sweep-"))
     config = load_config(args.config)
     ok = True
     try:
-        cache = work / "cache"
+        cache = Path(args.cache).expanduser() if args.cache else work / "cache"
         config = replace(config, cache=str(cache))
         if not args.skip_full:
             out = Path(args.keep) if args.keep else work / "full"
