@@ -88,47 +88,52 @@ def units(config: SweepConfig) -> list[Unit]:
 
 def run_unit(ctx: Context, unit: Unit) -> tuple[pa.Table, dict[str, float]]:
     """The result rows of every cell of ``unit`` (:data:`RESULTS_SCHEMA`, sorted) and the
-    seconds spent per stage (:data:`STAGES`)."""
+    seconds spent per stage (:data:`STAGES`). Runs on one core: torch and numpy's BLAS are
+    held to one thread, so N workers use N cores (and results never depend on threads)."""
     import torch
-
-    from predictor.metrics import score
-    from sim.broadcast import broadcast
-    from sim.reconstruct import host_view, reconstruct_all, scenario_key
+    from threadpoolctl import threadpool_limits
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        times = dict.fromkeys(STAGES, 0.0)
-        clock = time.perf_counter()
-        receptions = []
-        channel = 0.0
-        for sf in ctx.frames:
-            stream = np.random.SeedSequence(unit.seed, spawn_key=(scenario_key(sf.scenario_id),))
-            t0 = time.perf_counter()
-            _, rx = broadcast(sf, unit.spec, stream)
-            channel += time.perf_counter() - t0
-            receptions.append(rx)
-        view = host_view(ctx.frames, receptions, [sf.decoded for sf in ctx.frames])
-        total = time.perf_counter() - clock
-        times["channel"] = channel
-        times["decode"] = total - channel  # the host's receive: decode lookups, stacking
-        clock = time.perf_counter()
-        estimates = reconstruct_all(view, ctx.config.estimators)
-        times["estimate"] = time.perf_counter() - clock
-        tables = []
-        for estimator, values in estimates.items():
-            clock = time.perf_counter()
-            windows = _windows(ctx, view, values)
-            times["windows"] += time.perf_counter() - clock
-            clock = time.perf_counter()
-            predictions = {name: p.predict(windows) for name, p in ctx.predictors.items()}
-            times["predict"] += time.perf_counter() - clock
-            clock = time.perf_counter()
-            metrics = score(predictions, windows, n_boot=0)
-            tables.append(_rows(metrics, unit, estimator, ctx.config))
-            times["metrics"] += time.perf_counter() - clock
+        with threadpool_limits(limits=1):
+            return _compute(ctx, unit)
     finally:
         torch.set_num_threads(threads)
+
+
+def _compute(ctx: Context, unit: Unit) -> tuple[pa.Table, dict[str, float]]:
+    from predictor.metrics import score
+    from sim.broadcast import broadcast
+    from sim.reconstruct import host_view, reconstruct_all, scenario_key
+
+    times = dict.fromkeys(STAGES, 0.0)
+    clock = time.perf_counter()
+    receptions = []
+    for sf in ctx.frames:
+        stream = np.random.SeedSequence(unit.seed, spawn_key=(scenario_key(sf.scenario_id),))
+        t0 = time.perf_counter()
+        _, rx = broadcast(sf, unit.spec, stream)
+        times["channel"] += time.perf_counter() - t0
+        receptions.append(rx)
+    view = host_view(ctx.frames, receptions, [sf.decoded for sf in ctx.frames])
+    # the host's receive: decode lookups and stacking
+    times["decode"] = time.perf_counter() - clock - times["channel"]
+    clock = time.perf_counter()
+    estimates = reconstruct_all(view, ctx.config.estimators)
+    times["estimate"] = time.perf_counter() - clock
+    tables = []
+    for estimator, values in estimates.items():
+        clock = time.perf_counter()
+        windows = _windows(ctx, view, values)
+        times["windows"] += time.perf_counter() - clock
+        clock = time.perf_counter()
+        predictions = {name: p.predict(windows) for name, p in ctx.predictors.items()}
+        times["predict"] += time.perf_counter() - clock
+        clock = time.perf_counter()
+        metrics = score(predictions, windows, n_boot=0)
+        tables.append(_rows(metrics, unit, estimator, ctx.config))
+        times["metrics"] += time.perf_counter() - clock
     return pa.concat_tables(tables).sort_by(_SORT), times
 
 
