@@ -180,3 +180,39 @@ def _toml(config) -> str:
         if value is not None:
             lines.append(f"{key} = {json.dumps(value)}")
     return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------- v2v sweep --quick
+def test_quick_sweep_end_to_end(tmp_path, capsys):
+    """`v2v sweep --quick`: the small grid through the whole stack, the paper's networks
+    trained on the spot; the table is complete and the physics shows."""
+    (tmp_path / "cache.toml").write_text(f"cache = {str(tmp_path / 'cache')!r}\n")
+    code = main(["sweep", "--quick", "--config", str(tmp_path / "cache.toml"),
+                 "--out", str(tmp_path / "quick"), "-q"])
+    out = capsys.readouterr().out
+    assert code == 0 and "results.parquet" in out
+    t = pq.read_table(tmp_path / "quick" / "results.parquet")
+    quick = load_config(tmp_path / "cache.toml", quick=True)
+    # (model, rate) points: both models at 0 and 0.4, Bernoulli at 0.8 (a mean burst of 3
+    # cannot have 80 % loss), each x 3 estimators x 3 predictors x 2 seeds x 10 steps x 2 axes
+    assert quick.infeasible() == [("gilbert-elliott", 3.0, 0.8)]
+    assert t.num_rows == 5 * 3 * 3 * 2 * 10 * 2
+    for name in ("p90_abs_m", "rmse_m"):
+        assert not np.isnan(t.column(name).to_numpy()).any()
+    assert set(t.column("predictor").to_pylist()) == {"paper", "kinematic", "ctra"}
+    at = (lambda **w: _p90(t, step=10, axis="lateral", **w))
+    for predictor in ("paper", "kinematic", "ctra"):
+        for model in ("bernoulli", "gilbert-elliott"):
+            ideal = [at(drop_model=model, drop_rate=0.0, estimator=e, predictor=predictor)
+                     for e in ("zoh", "linear", "kalman")]
+            np.testing.assert_array_equal(ideal[0], ideal[1])
+            np.testing.assert_array_equal(ideal[0], ideal[2])
+        zoh = [at(drop_model="bernoulli", drop_rate=r, estimator="zoh",
+                  predictor=predictor).mean() for r in (0.0, 0.4, 0.8)]
+        assert zoh[0] < zoh[1] < zoh[2], (predictor, zoh)
+        kalman = at(drop_model="gilbert-elliott", drop_rate=0.4, estimator="kalman",
+                    predictor=predictor).mean()
+        held = at(drop_model="gilbert-elliott", drop_rate=0.4, estimator="zoh",
+                  predictor=predictor).mean()
+        assert kalman <= held, (predictor, kalman, held)
+    assert (tmp_path / "quick" / "report.html").stat().st_size > 50_000
