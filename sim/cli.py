@@ -426,7 +426,8 @@ def cmd_train(args) -> int:
 
     try:
         info = train(args.data, args.out, model=args.model, seed=args.seed,
-                     split_seed=args.split_seed, stride_steps=args.stride)
+                     split_seed=args.split_seed, stride_steps=args.stride,
+                     drop_aware=args.drop_aware)
     except PredictorError as exc:
         raise CLIError(str(exc)) from None
     w = info["windows"]
@@ -453,6 +454,10 @@ def _add_train(commands, common) -> None:
     tr.add_argument("--stride", type=int, default=10, metavar="STEPS",
                     help="steps between a target's training windows (default 10, one a "
                          "second; 1 or 2 for small data such as NGSIM)")
+    tr.add_argument("--drop-aware", action="store_true",
+                    help="also train on the histories the host rebuilds over a lossy channel "
+                         "(each scenario through bytes, channel and an estimator, with a drop "
+                         "model, rate and estimator drawn per scenario)")
     tr.set_defaults(func=cmd_train)
 
 

@@ -31,7 +31,8 @@ from .broadcast import Receptions, ScenarioFrames, broadcast
 
 __all__ = ["ERROR_SCHEMA", "ERROR_SIGNALS", "HostView", "host_view", "receive_all",
            "reconstruct_all", "errors_table", "signal_errors", "scenario_key", "deadline_s",
-           "DEFAULT_ESTIMATORS", "ReconstructionRun", "run", "example_row", "plot_example"]
+           "DEFAULT_ESTIMATORS", "ReconstructionRun", "run", "example_row", "plot_example",
+           "observed_values"]
 
 DEFAULT_ESTIMATORS = ("zoh", "linear", "kalman")
 
@@ -243,3 +244,17 @@ def plot_example(result: ReconstructionRun, path, scenario_id: str | None = None
         view.grid_s[row][steps], view.truth[row][steps], received,
         {name: values[row][steps] for name, values in result.estimates.items()}, path,
         title=f"{sf.scenario_id}, vehicle {int(view.senders[row])}", drop=result.drop)
+
+
+def observed_values(series, view: HostView, values: np.ndarray, index: int) -> np.ndarray:
+    """What the host of scenario ``index`` of ``view`` knows of every vehicle, on the grid
+    of ``series`` (a :class:`sim.windows.ScenarioSeries` of that scenario): its own truth
+    for the host (and any vehicle it never heard of), the reconstruction ``values`` (rows
+    of ``view``) for the others. Shape of ``series.values``."""
+    observed = series.values.copy()
+    offset = int(round(series.t_s[0] / DT_S))
+    n = observed.shape[1]
+    for row in np.flatnonzero(view.scenario_index == index).tolist():
+        vrow = series.row_of(int(view.senders[row]))
+        observed[vrow] = values[row, offset:offset + n]
+    return observed

@@ -15,7 +15,9 @@ from pathlib import Path
 from predictor.errors import ConfigError, InputError
 from predictor.split import split_by_scenario
 
-from .dataset import read_dataset
+from predictor import Windows
+
+from .dataset import Dataset, read_dataset
 from .windows import DEFAULT_STRIDE_STEPS, build_windows, dataset_id
 
 __all__ = ["MODEL_NAMES", "make_model", "split_windows", "train"]
@@ -36,18 +38,31 @@ def make_model(name: str, seed: int = 0, **params):
     return classes[name](seed=seed, **params)
 
 
-def split_windows(data, split_seed: int = 0, stride_steps: int = DEFAULT_STRIDE_STEPS):
-    """(windows, masks) of dataset folder ``data``: all its windows (one every
-    ``stride_steps`` samples of a target, plus every step around lane changes) and the
-    ``{"train", "val", "test"}`` scenario masks."""
-    windows = build_windows(read_dataset(data), stride_steps=stride_steps)
-    return windows, split_by_scenario(windows.scenario_id, seed=split_seed)
+def split_windows(data, split_seed: int = 0, stride_steps: int = DEFAULT_STRIDE_STEPS, *,
+                  drop_aware: bool = False, drop_seed: int = 0):
+    """(windows, masks) of dataset ``data`` (a folder or a Dataset): all its windows (one
+    every ``stride_steps`` samples of a target, plus every step around lane changes) and
+    the ``{"train", "val", "test"}`` scenario masks. ``drop_aware``: the train and val
+    scenarios' windows appear a second time with the histories the host would have rebuilt
+    over a lossy channel (:mod:`sim.drop_aware`, draws from ``drop_seed``)."""
+    ds = data if isinstance(data, Dataset) else read_dataset(data)
+    windows = build_windows(ds, stride_steps=stride_steps)
+    masks = split_by_scenario(windows.scenario_id, seed=split_seed)
+    if drop_aware:
+        from .drop_aware import drop_aware_windows
+        fit_ids = set(windows.scenario_id[masks["train"] | masks["val"]].tolist())
+        lossy = drop_aware_windows(ds, fit_ids, seed=drop_seed, stride_steps=stride_steps)
+        windows = Windows.concat([windows, lossy])
+        masks = split_by_scenario(windows.scenario_id, seed=split_seed)
+    return windows, masks
 
 
 def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0,
-          stride_steps: int = DEFAULT_STRIDE_STEPS, **params) -> dict:
+          stride_steps: int = DEFAULT_STRIDE_STEPS, drop_aware: bool = False,
+          **params) -> dict:
     """Fit ``model`` on the train split of dataset folder ``data``, early-stop on val, save
-    it to ``out`` (:func:`predictor.persistence.save_model`). ``stride_steps``: steps
+    it to ``out`` (:func:`predictor.persistence.save_model`). ``drop_aware``: also on
+    histories rebuilt over a lossy channel (:func:`split_windows`). ``stride_steps``: steps
     between training windows of a target (smaller: more, overlapping windows; small
     datasets such as NGSIM gain from 1 or 2). Returns a summary dict (model, windows per
     split, seconds, data_id, per-network training results)."""
@@ -55,7 +70,7 @@ def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0
 
     predictor = make_model(model, seed=seed, **params)
     started = time.perf_counter()
-    windows, masks = split_windows(data, split_seed, stride_steps)
+    windows, masks = split_windows(data, split_seed, stride_steps, drop_aware=drop_aware)
     if not masks["train"].any() or not masks["val"].any():
         raise InputError(f"{data}: the split (seed {split_seed}) leaves no training or no "
                          f"validation window ({len(windows)} windows in all); a dataset "
@@ -67,6 +82,7 @@ def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0
     save_model(predictor, out, data_id=data_id, split_seed=split_seed)
     return {"model": model, "out": str(Path(out)), "data_id": data_id,
             "split_seed": split_seed, "seed": seed, "stride_steps": stride_steps,
+            "drop_aware": drop_aware,
             "windows": {k: int(v.sum()) for k, v in masks.items()},
             "windows_s": built - started, "fit_s": fitted - built,
             "history": {k: vars(v) for k, v in predictor.history_.items()}}

@@ -141,17 +141,14 @@ def _windows(ctx: Context, view, values: np.ndarray):
     """The prediction windows of every test scenario, histories from ``values`` (the
     reconstruction, rows of ``view``) where the host heard the vehicle."""
     from predictor import Windows
+    from sim.reconstruct import observed_values
     from sim.windows import make_windows
 
     parts = []
-    for i, (series, offset) in enumerate(zip(ctx.series, ctx.offsets)):
-        observed = series.values.copy()
-        n = series.values.shape[1]
-        for row in np.flatnonzero(view.scenario_index == i).tolist():
-            vrow = series.row_of(int(view.senders[row]))
-            observed[vrow] = values[row, offset:offset + n]
-        w = make_windows(series, observed, targets=ctx.config.targets,
-                         stride_steps=ctx.config.stride_steps, context=ctx.needs_context)
+    for i, series in enumerate(ctx.series):
+        w = make_windows(series, observed_values(series, view, values, i),
+                         targets=ctx.config.targets, stride_steps=ctx.config.stride_steps,
+                         context=ctx.needs_context)
         if len(w):
             parts.append(w)
     return Windows.concat(parts)

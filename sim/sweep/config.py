@@ -21,9 +21,10 @@ __all__ = ["SweepConfig", "SweepConfigError", "DEFAULT", "QUICK", "load_config",
 
 #: Drop-model families and the parameters they take in a sweep.
 DROP_MODELS = ("bernoulli", "gilbert-elliott")
-#: Predictors a sweep can run: the paper's framework, the stronger sequence model, and the
-#: kinematic baselines of predictor.kinematic.
-PREDICTORS = ("paper", "gru", "kinematic", "cv", "ca", "ctrv", "ctra")
+#: Predictors a sweep can run: the paper's framework, the stronger sequence model (each
+#: also ``-drop``: trained drop-aware, on histories rebuilt over a lossy channel too, see
+#: sim.drop_aware), and the kinematic baselines of predictor.kinematic.
+PREDICTORS = ("paper", "gru", "gru-drop", "paper-drop", "kinematic", "cv", "ca", "ctrv", "ctra")
 ESTIMATORS = ("zoh", "linear", "kalman")
 
 

@@ -27,8 +27,9 @@ from .config import SweepConfig
 
 __all__ = ["Prepared", "Context", "prepare", "context", "LEARNED", "BASELINE_CLASSES"]
 
-#: Predictors that are trained (the others are the closed-form baselines).
-LEARNED = ("paper", "gru")
+#: Predictors that are trained (the others are the closed-form baselines); ``-drop``:
+#: trained drop-aware.
+LEARNED = ("paper", "gru", "paper-drop", "gru-drop")
 #: Version of what a cached model depends on beyond its inputs: bump when training changes.
 MODEL_CACHE_VERSION = 1
 
@@ -107,13 +108,18 @@ _MODEL_CODE = ("predictor/signals.py", "predictor/windows.py", "predictor/prepro
                "predictor/networks.py", "predictor/training.py", "predictor/paper.py",
                "predictor/sequence.py", "predictor/persistence.py", "predictor/split.py",
                "sim/windows.py", "sim/train.py")
+#: And what the drop-aware ones' training histories go through besides.
+_DROP_CODE = ("sim/drop_aware.py", "sim/broadcast.py", "sim/reconstruct.py",
+              "predictor/estimators.py", "predictor/estimator.py", "predictor/reception.py",
+              "predictor/kalman.py", "predictor/ctra.py", "channel/drops.py",
+              "channel/radio.py", "channel/medium.py")
 
 
-def _code_hash() -> str:
+def _code_hash(drop_aware: bool = False) -> str:
     """Hash of the source the learned models depend on: a change of it retrains them."""
     root = Path(__file__).resolve().parents[2]
     h = hashlib.sha256()
-    for name in _MODEL_CODE:
+    for name in _MODEL_CODE + (_DROP_CODE if drop_aware else ()):
         h.update(name.encode())
         h.update((root / name).read_bytes())
     return h.hexdigest()[:16]
@@ -141,11 +147,12 @@ def prepare(config: SweepConfig, *, log: Callable[[str], None] = print) -> Prepa
     models, model_ids, seconds = {}, {}, {}
     learned = [name for name in config.predictors if name in LEARNED]
     if learned:
-        windows = None
+        windows = {}
         for name in learned:
             key = hashlib.sha256(json.dumps({
                 "name": name, "data_id": data_id, "split_seed": config.split_seed,
-                "max_epochs": config.max_epochs, "code": _code_hash(),
+                "max_epochs": config.max_epochs,
+                "code": _code_hash(name.endswith("-drop")),
                 "version": MODEL_CACHE_VERSION}, sort_keys=True).encode()).hexdigest()[:16]
             path = _cache(config) / "models" / f"{name}-{key}"
             model_ids[name] = key
@@ -157,22 +164,21 @@ def prepare(config: SweepConfig, *, log: Callable[[str], None] = print) -> Prepa
                     continue
                 except Exception:  # a broken cache entry is retrained, never trusted
                     shutil.rmtree(path, ignore_errors=True)
-            if windows is None:
-                windows, split = _training_windows(ds, config)
             started = time.perf_counter()
-            _train(name, windows, split, config, path, data_id)
+            aware = name.endswith("-drop")
+            if aware not in windows:
+                windows[aware] = _training_windows(ds, config, aware)
+            _train(name.removesuffix("-drop"), *windows[aware], config, path, data_id)
             seconds[name] = round(time.perf_counter() - started, 1)
             log(f"trained {name} in {seconds[name]:.0f} s: {path}")
     return Prepared(config.to_dict(), str(folder), data_id, test_ids, models, model_ids,
                     seconds)
 
 
-def _training_windows(ds, config: SweepConfig):
-    from predictor.split import split_by_scenario
-    from sim.windows import build_windows
+def _training_windows(ds, config: SweepConfig, drop_aware: bool):
+    from sim.train import split_windows
 
-    windows = build_windows(ds)
-    return windows, split_by_scenario(windows.scenario_id, seed=config.split_seed)
+    return split_windows(ds, config.split_seed, drop_aware=drop_aware)
 
 
 def _train(name: str, windows, split, config: SweepConfig, path: Path, data_id: str) -> None:
@@ -208,7 +214,6 @@ class Context:
     config: SweepConfig
     frames: list
     series: list
-    offsets: list
     predictors: dict
     needs_context: bool
     encode_s: float
@@ -244,7 +249,6 @@ def _build(prepared: Prepared) -> Context:
     series = scenario_series(test)
     by_id = {s.scenario_id: s for s in series}
     series = [by_id[sf.scenario_id] for sf in frames]
-    offsets = [int(round(s.t_s[0] / 0.1)) for s in series]
     predictors = {}
     baselines = _baselines()
     for name in config.predictors:
@@ -254,5 +258,4 @@ def _build(prepared: Prepared) -> Context:
         else:
             predictors[name] = baselines[name]()
     needs_context = any(getattr(p, "use_context", False) for p in predictors.values())
-    return Context(prepared, config, frames, series, offsets, predictors, needs_context,
-                   encode_s)
+    return Context(prepared, config, frames, series, predictors, needs_context, encode_s)

@@ -1,0 +1,88 @@
+"""Drop-aware training windows: histories as the host would have rebuilt them (issue 6,
+item 4), so a learned predictor is trained on what it will see over a lossy channel.
+
+Each scenario goes through the real stack once (its BSMs as bytes, the SimPy channel,
+the host's decode, an estimator) with a drop model, a drop rate and an estimator drawn
+from the seed and the scenario id (never from the other scenarios), from
+:data:`RATES` x :data:`MODELS` x :data:`ESTIMATORS` (a burst a rate cannot have is
+drawn again); the windows' futures stay the truth. Rate 0 is among the draws, so the
+ideal channel is part of the mix. A window whose target was not heard yet when its
+history starts is left out (it has no positions to learn from).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from predictor import Windows
+
+from .dataset import Dataset
+
+__all__ = ["RATES", "MODELS", "ESTIMATORS", "draws", "drop_aware_windows"]
+
+RATES = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+"""Drop rates drawn from (uniformly)."""
+MODELS = (("bernoulli", None), ("gilbert-elliott", 3.0), ("gilbert-elliott", 8.0))
+"""(drop model, mean burst [frames]) drawn from (uniformly)."""
+ESTIMATORS = ("zoh", "linear", "kalman")
+"""Estimators drawn from (uniformly)."""
+
+
+def _spec(family: str, burst: float | None, rate: float) -> str:
+    if rate == 0.0:
+        return "none"
+    if family == "bernoulli":
+        return f"bernoulli:p={rate!r}"
+    return f"gilbert-elliott:loss={rate!r},burst={burst!r}"
+
+
+def draws(scenario_id: str, seed: int) -> tuple[str, str]:
+    """(drop spec, estimator) of one scenario: a function of the seed and its id only."""
+    from .reconstruct import scenario_key
+
+    rng = np.random.default_rng([seed, scenario_key(scenario_id)])
+    while True:
+        rate = RATES[rng.integers(len(RATES))]
+        family, burst = MODELS[rng.integers(len(MODELS))]
+        if burst is None or rate == 0.0 or rate / (1.0 - rate) <= burst:
+            break
+    return _spec(family, burst, float(rate)), ESTIMATORS[rng.integers(len(ESTIMATORS))]
+
+
+def drop_aware_windows(ds: Dataset, scenario_ids, *, seed: int = 0, **window_args) -> Windows:
+    """The windows of ``scenario_ids`` of ``ds`` with reconstructed histories (see the
+    module docstring); ``window_args`` go to :func:`sim.windows.make_windows`."""
+    from .broadcast import broadcast, scenario_frames
+    from .reconstruct import host_view, observed_values, reconstruct_all, scenario_key
+    from .windows import make_windows, scenario_series
+
+    wanted = pa.array(sorted(set(scenario_ids)))
+    part = Dataset(ds.trajectories.filter(pc.is_in(ds.trajectories.column("scenario_id"),
+                                                   wanted)),
+                   ds.scenarios.filter(pc.is_in(ds.scenarios.column("scenario_id"), wanted)),
+                   ds.meta)
+    frames = scenario_frames(part)
+    series = {s.scenario_id: s for s in scenario_series(part)}
+    groups = defaultdict(list)
+    for sf in frames:
+        groups[draws(sf.scenario_id, seed)].append(sf)
+    parts = []
+    for (spec, estimator), group in sorted(groups.items(), key=lambda kv: kv[0]):
+        receptions = []
+        for sf in group:
+            stream = np.random.SeedSequence(seed, spawn_key=(scenario_key(sf.scenario_id),))
+            receptions.append(broadcast(sf, spec, stream)[1])
+        view = host_view(group, receptions, [sf.decoded for sf in group])
+        values = reconstruct_all(view, [estimator])[estimator]
+        for i, sf in enumerate(group):
+            s = series[sf.scenario_id]
+            w = make_windows(s, observed_values(s, view, values, i), **window_args)
+            # a target not heard yet when its history starts has no positions there
+            w = w.subset(np.isfinite(w.history[..., :2]).all(axis=(1, 2)))
+            if len(w):
+                parts.append(w)
+    return Windows.concat(parts)
