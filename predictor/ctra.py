@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["STATE", "JAC_COLS", "JAC_ROWS", "jacobian_matrix", "moving_time", "predict_mean",
-           "predict_with_jacobian"]
+           "predict_terms", "predict_with_jacobian"]
 
 STATE = ("x_m", "y_m", "theta_rad", "v_mps", "omega_radps", "a_mps2")
 """Names of the state components, in order."""
@@ -35,7 +35,9 @@ JAC_COLS = np.array([2, 3, 4, 5, 2, 3, 4, 5, 4, 5])
 def moving_time(v: np.ndarray, a: np.ndarray, dt: np.ndarray) -> np.ndarray:
     """Time [s] the vehicle keeps moving within ``dt`` [s]: ``dt``, or the stop time
     ``-v / a`` when braking (``a < 0``) stops it earlier (0 when already stopped)."""
-    v, a, dt = np.broadcast_arrays(v, a, dt)
+    if not (isinstance(v, np.ndarray) and isinstance(a, np.ndarray)
+            and isinstance(dt, np.ndarray) and v.shape == a.shape == dt.shape):
+        v, a, dt = np.broadcast_arrays(v, a, dt)
     stops = v + a * dt < 0.0          # speed would go negative within dt (NaN: False)
     if not stops.any():
         return np.maximum(dt, 0.0)
@@ -57,7 +59,8 @@ def _integrals(theta, omega, t, order):
     """
     h = 0.5 * t
     x = omega * h
-    sm, cm = np.sin(theta + x), np.cos(theta + x)
+    mid = theta + x
+    sm, cm = np.sin(mid), np.cos(mid)
     x2 = x * x
     # Series everywhere, then the closed forms where |x| >= 0.2 (few: long gaps, tight turns).
     sinc = 1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0))
@@ -121,14 +124,49 @@ def predict_with_jacobian(state: np.ndarray, dt: np.ndarray):
         time taken as fixed) is the identity plus ``entries`` at (:data:`JAC_ROWS`,
         :data:`JAC_COLS`); :func:`jacobian_matrix` assembles it.
     """
+    pos = np.empty((4, 2, state.shape[1]))
+    dx, dy, t = predict_terms(state, dt, pos)
     x, y, th, v, om, a = state
+    mean = np.stack([x + dx, y + dy, th + om * t, v + a * t, om, a])
+    entries = np.stack([pos[0, 0], pos[1, 0], pos[2, 0], pos[3, 0],
+                        pos[0, 1], pos[1, 1], pos[2, 1], pos[3, 1], t, t])
+    return mean, entries
+
+
+def predict_terms(state: np.ndarray, dt: np.ndarray, pos_jac: np.ndarray):
+    """The pieces of :func:`predict_with_jacobian` the batched filter uses, without
+    assembling them (the same arithmetic, so the same values).
+
+    Args:
+        state: (6, n) states (:data:`STATE` down the first axis).
+        dt: (n,) non-negative steps [s].
+        pos_jac: (4, 2, n) output: ``pos_jac[c, r]`` is d(x, y)[r] / d(theta, v, omega,
+            a)[c], the position rows of the Jacobian (the first 8 entries of
+            :func:`predict_with_jacobian`, column-major).
+
+    Returns:
+        (dx (n,), dy (n,), t (n,)): the position change [m] and the moving time [s]
+        (:func:`moving_time`), which is also d theta / d omega and d v / d a; the mean
+        is ``(x + dx, y + dy, theta + omega t, v + a t, omega, a)``.
+    """
+    _, _, th, v, om, a = state
     t = moving_time(v, a, dt)
     (s0, s1, s2), (c0, c1, c2) = _integrals(th, om, t, 2)
     dx = v * s0 + a * s1
     dy = v * c0 + a * c1
-    mean = np.stack([x + dx, y + dy, th + om * t, v + a * t, om, a])
-    entries = np.stack([dy, s0, v * c1 + a * c2, s1, -dx, c0, -(v * s1 + a * s2), c1, t, t])
-    return mean, entries
+    pos_jac[0, 0] = dy
+    pos_jac[0, 1] = dx
+    np.negative(pos_jac[0, 1], out=pos_jac[0, 1])
+    pos_jac[1, 0] = s0
+    pos_jac[1, 1] = c0
+    np.multiply(v, c1, out=pos_jac[2, 0])
+    pos_jac[2, 0] += a * c2
+    np.multiply(v, s1, out=pos_jac[2, 1])
+    pos_jac[2, 1] += a * s2
+    np.negative(pos_jac[2, 1], out=pos_jac[2, 1])
+    pos_jac[3, 0] = s1
+    pos_jac[3, 1] = c1
+    return dx, dy, t
 
 
 def jacobian_matrix(entries: np.ndarray) -> np.ndarray:

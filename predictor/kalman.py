@@ -61,7 +61,7 @@ import math
 
 import numpy as np
 
-from .ctra import jacobian_matrix, predict_mean, predict_with_jacobian
+from .ctra import jacobian_matrix, predict_mean, predict_terms
 from .estimator import Estimator
 from .reception import Frames, TIME_EPS_S
 from .signals import INDEX, SIGNALS
@@ -269,15 +269,36 @@ class Kalman(Estimator):
             stepped_a = np.zeros((n_used, 2, n_senders), bool)
         r = np.empty((6, n_senders))
         r[:] = lsb_var[:, None]
-        tmp = np.empty((6, 6, n_senders))
         eye = np.eye(6)[:, :, None]
+        # Work buffers, reused at every rank (out= everywhere: no allocation per rank).
+        tmp = np.empty((6, 6, n_senders))
+        rows01 = np.empty((2, 6, n_senders))         # rows 0, 1 of F P - P
+        rows_t = np.empty((2, 6, n_senders))
+        cols01 = np.empty((6, 2, n_senders))         # columns 0, 1 of (F P) F^T - F P
+        cols_t = np.empty((6, 2, n_senders))
+        pos_jac = np.empty((4, 2, n_senders))        # Jacobian's position rows
+        rows23 = np.empty((2, 6, n_senders))
+        cols23 = np.empty((6, 2, n_senders))
+        innov = np.empty(n_senders)
+        inv = np.empty(n_senders)
+        gain = np.empty((6, n_senders))
+        dx_gain = np.empty((6, n_senders))
+        present_all = np.isfinite(gen)                                       # (K, S)
         for k in range(n_used):
+            j = k % _RANK_BLOCK
+            if j == 0:
+                # A block of ranks components-first at once (one strided gather per
+                # block rather than per rank).
+                v_b = np.ascontiguousarray(vals[:, k:k + _RANK_BLOCK].transpose(1, 2, 0))
+                have8_b = np.isfinite(v_b) & present_all[k:k + _RANK_BLOCK, None, :]
+                z_b = v_b[:, _CORE_IDX] * scale                              # (b, 6, S)
+                have_b = have8_b[:, _CORE_IDX]
             g = gen[k]
-            v_k = np.ascontiguousarray(vals[:, k].T)                            # (8, S)
-            z = v_k[_CORE_IDX] * scale
-            present = np.isfinite(g)
-            have8 = np.isfinite(v_k) & present
-            have = have8[_CORE_IDX]
+            v_k = v_b[j]                                                     # (8, S)
+            z = z_b[j]
+            present = present_all[k]
+            have8 = have8_b[j]
+            have = have_b[j]
             if any_faults:
                 faulty = faults_t[k]
                 have[3] &= ~faulty
@@ -286,23 +307,36 @@ class Kalman(Estimator):
             step = started & present
             dt = np.where(step, g - g_last, 0.0)
             # Predict (rows not stepping have dt = 0: F = I, Q = 0). F = I + sparse entries.
-            x_new, jac = predict_with_jacobian(x, dt)
+            dx, dy, t = predict_terms(x, dt, pos_jac)
             # In place, rows then columns: rows / columns 0 and 1 read 2..5 before those
-            # change, 2 and 3 read only 4 and 5, which never change.
-            p[0] += jac[0] * p[2] + jac[1] * p[3] + jac[2] * p[4] + jac[3] * p[5]
-            p[1] += jac[4] * p[2] + jac[5] * p[3] + jac[6] * p[4] + jac[7] * p[5]
-            p[2] += jac[8] * p[4]
-            p[3] += jac[9] * p[5]
-            p[:, 0] += jac[0] * p[:, 2] + jac[1] * p[:, 3] + jac[2] * p[:, 4] + jac[3] * p[:, 5]
-            p[:, 1] += jac[4] * p[:, 2] + jac[5] * p[:, 3] + jac[6] * p[:, 4] + jac[7] * p[:, 5]
-            p[:, 2] += jac[8] * p[:, 4]
-            p[:, 3] += jac[9] * p[:, 5]
+            # change, 2 and 3 read only 4 and 5, which never change. Rows 0 and 1 (and
+            # columns 0 and 1) in one pass: p[r] += sum_c F[r, 2 + c] p[2 + c].
+            np.multiply(pos_jac[0][:, None], p[2], out=rows01)
+            for c in (1, 2, 3):
+                np.multiply(pos_jac[c][:, None], p[2 + c], out=rows_t)
+                rows01 += rows_t
+            p[0:2] += rows01
+            np.multiply(t, p[4:6], out=rows23)
+            p[2:4] += rows23
+            np.multiply(pos_jac[0][None], p[:, 2, None], out=cols01)
+            for c in (1, 2, 3):
+                np.multiply(pos_jac[c][None], p[:, 2 + c, None], out=cols_t)
+                cols01 += cols_t
+            p[:, 0:2] += cols01
+            np.multiply(t, p[:, 4:6], out=cols23)
+            p[:, 2:4] += cols23
             _add_process_noise(p, x, dt, qa, qw, qp)
-            x = x_new
+            x[0] += dx
+            x[1] += dy
+            x[2] += x[4] * t
+            x[3] += x[5] * t
             if smooth:
                 keep_prior[k] = x
                 keep_pp[k] = p
-                keep_j[k] = jac
+                keep_j[k, 0:4] = pos_jac[:, 0]
+                keep_j[k, 4:8] = pos_jac[:, 1]
+                keep_j[k, 8] = t
+                keep_j[k, 9] = t
                 stepped[k] = step
             # Update, one measured component at a time.
             r[0] = r[1] = pos_var[k]
@@ -313,15 +347,19 @@ class Kalman(Estimator):
                 if not every and not mi.any():
                     continue
                 col = p[:, i]
-                innov = z[i] - x[i]
+                np.subtract(z[i], x[i], out=innov)
                 if i == 2:
-                    innov = np.mod(innov + math.pi, 2 * math.pi) - math.pi
-                inv = 1.0 / (col[i] + r[i])
+                    innov += math.pi
+                    np.mod(innov, 2 * math.pi, out=innov)
+                    innov -= math.pi
+                np.add(col[i], r[i], out=inv)
+                np.divide(1.0, inv, out=inv)
                 if not every and not mi.all():
-                    inv = np.where(mi, inv, 0.0)
-                    innov = np.where(mi, innov, 0.0)
-                gain = col * inv
-                x += gain * innov
+                    inv[~mi] = 0.0
+                    innov[~mi] = 0.0
+                np.multiply(col, inv, out=gain)
+                np.multiply(gain, innov, out=dx_gain)
+                x += dx_gain
                 np.multiply(gain[:, None, :], p[i][None, :, :], out=tmp)
                 p -= tmp
             x[2] = np.mod(x[2] + math.pi, 2 * math.pi) - math.pi
@@ -442,6 +480,8 @@ def speed_faults(gen_s: np.ndarray, values: np.ndarray, pos_var_m2: np.ndarray,
 
 
 _FAULT_BLOCK = 32
+#: Frame ranks whose values :meth:`Kalman._filter` lays out components-first at once.
+_RANK_BLOCK = 64
 #: Grid steps the output passes of :meth:`Kalman.estimate` handle at once.
 _STEP_CHUNK = 1 << 15
 
