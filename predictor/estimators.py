@@ -185,9 +185,11 @@ def reconstruct(received: Received, grid_s, estimator: str | Estimator = "zoh", 
     if grid.ndim != 2 or grid.shape[0] != n_senders:
         raise InputError(f"grid_s must have shape (n_steps,) or (n_senders, n_steps) = "
                          f"({n_senders}, n_steps), got {np.shape(grid_s)}")
-    if not np.isfinite(grid).all():
+    # A grid shared by every sender (a broadcast view) is checked once, on its one row.
+    rows = grid[:1] if grid.strides[0] == 0 else grid
+    if not np.isfinite(rows).all():
         raise InputError("grid_s must be finite, got NaN or inf")
-    if grid.shape[1] > 1 and (np.diff(grid, axis=1) < 0).any():
+    if grid.shape[1] > 1 and (np.diff(rows, axis=1) < 0).any():
         raise InputError("grid_s must be non-decreasing along each sender's steps")
     cutoff = None
     if mode == "online":
@@ -201,7 +203,7 @@ def reconstruct(received: Received, grid_s, estimator: str | Estimator = "zoh", 
                                  f"got {np.shape(cutoff_s)}") from None
             if np.isnan(cutoff).any():
                 raise InputError("cutoff_s must not contain NaN")
-            low = cutoff < grid - 1e-9
+            low = cutoff < rows - 1e-9
             if low.any():
                 s, j = np.argwhere(low)[0]
                 raise InputError(f"cutoff_s must be >= grid_s, got cutoff {cutoff[s, j]!r} "

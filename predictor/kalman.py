@@ -284,6 +284,7 @@ class Kalman(Estimator):
         gain = np.empty((6, n_senders))
         dx_gain = np.empty((6, n_senders))
         present_all = np.isfinite(gen)                                       # (K, S)
+        aux_dt = np.empty(n_senders)
         for k in range(n_used):
             j = k % _RANK_BLOCK
             if j == 0:
@@ -293,8 +294,9 @@ class Kalman(Estimator):
                 have8_b = np.isfinite(v_b) & present_all[k:k + _RANK_BLOCK, None, :]
                 z_b = v_b[:, _CORE_IDX] * scale                              # (b, 6, S)
                 have_b = have8_b[:, _CORE_IDX]
+                za_b = v_b[:, _AUX_IDX]
+                have_a_b = have8_b[:, _AUX_IDX]
             g = gen[k]
-            v_k = v_b[j]                                                     # (8, S)
             z = z_b[j]
             present = present_all[k]
             have8 = have8_b[j]
@@ -385,20 +387,22 @@ class Kalman(Estimator):
                     stepped[k] &= ~restart
             g_last = np.where(step | start, g, g_last)
             # Aux random walks: predict from the previous used frame, update if measured.
-            have_a = have8[_AUX_IDX]
-            za = v_k[_AUX_IDX]
+            have_a = have_a_b[j]
+            za = za_b[j]
             step_a = started_a & present
-            pa = pa + q_aux * np.where(step_a, _aux_dt(gen, k), 0.0)
+            if k:        # step_a implies frames k - 1 and k exist (dt finite)
+                np.subtract(g, gen[k - 1], out=aux_dt)
+                pa += q_aux * np.where(step_a, aux_dt, 0.0)
             if smooth:
                 keep_ppa[k] = np.where(step_a, pa, 1.0)
                 stepped_a[k] = step_a
             upd_a = have_a & step_a
             gain_a = np.where(upd_a, pa / (pa + aux_var), 0.0)
-            xa = xa + gain_a * np.where(upd_a, za - xa, 0.0)
-            pa = pa * (1.0 - gain_a)
+            xa += gain_a * np.where(upd_a, za - xa, 0.0)
+            pa *= 1.0 - gain_a
             new_a = have_a & ~started_a
-            xa = np.where(new_a, za, xa)
-            pa = np.where(new_a, aux_var, pa)
+            np.copyto(xa, za, where=new_a)
+            np.copyto(pa, aux_var, where=new_a)
             started_a |= new_a
             # The tables.
             heard |= have8
@@ -532,13 +536,6 @@ def _speed_faults_block(gen_s, values, pos_var_m2, window_s):
         chord = np.where(faulty, dist / span_s, np.nan)
         chord_var = np.where(faulty, var / span_s ** 2, np.nan)
     return faulty, chord, chord_var, speed
-
-
-def _aux_dt(gen: np.ndarray, k: int) -> np.ndarray:
-    """(S,) time [s] from each sender's previous used frame to frame k (0 at k = 0)."""
-    if k == 0:
-        return np.zeros(gen.shape[1])
-    return np.nan_to_num(gen[k] - gen[k - 1])
 
 
 #: Divisors of the integrator chains' noise terms: t^5 / 20, t^4 / 8, t^3 / 6 (position

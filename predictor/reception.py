@@ -341,8 +341,8 @@ def prepare(received: Received, grid_s: np.ndarray, cutoff_s: np.ndarray | None,
     hits = np.bincount(flat, minlength=n_senders * (n_steps + 1))
     hits = hits.reshape(n_senders, n_steps + 1)[:, :n_steps]
     last = np.cumsum(hits, axis=1) - 1
-    return Frames(grid_s, gen_used, values, sigma, count.astype(np.int64),
-                  last.astype(np.int64), mode)
+    return Frames(grid_s, gen_used, values, sigma, count.astype(np.int64, copy=False),
+                  last.astype(np.int64, copy=False), mode)
 
 
 def _in_order(primary: np.ndarray, secondary: np.ndarray) -> bool:
