@@ -538,64 +538,47 @@ def _speed_faults_block(gen_s, values, pos_var_m2, window_s):
     return faulty, chord, chord_var, speed
 
 
-#: Divisors of the integrator chains' noise terms: t^5 / 20, t^4 / 8, t^3 / 6 (position
-#: against position, speed, acceleration) and t^3 / 3, t^2 / 2, t (the chain's last two).
-_CHAIN_POS = np.array([20.0, 8.0, 6.0])[:, None]
-_CHAIN_END = np.array([3.0, 2.0, 1.0])[None, :, None]
+# Position-to-state process-noise entries (position row, state column) in _add_process_noise.
+_CROSS_POS = np.array([0, 1, 0, 1, 0, 1, 0, 1])
+_CROSS_COMP = np.array([3, 3, 5, 5, 2, 2, 4, 4])
 
 
 def _add_process_noise(p: np.ndarray, x: np.ndarray, dt: np.ndarray, qa: float, qw: float,
                        qp: float) -> None:
     """Add, in place, the process noise over (S,) steps [s] to covariances (6, 6, S) of
     states (6, S): the jerk chain (PSD ``qa``) along the heading, the yaw-acceleration
-    chain (PSD ``qw``) across it (scaled by speed) and a position random walk (``qp``).
-
-    Entries are added through views of ``p`` (diagonal runs of the flattened 6 x 6), so
-    the ~30 entries take ~45 array operations."""
-    n = dt.shape[0]
+    chain (PSD ``qw``) across it (scaled by speed) and a position random walk (``qp``)."""
     th, v = x[2], np.abs(x[3])
-    along = np.empty((2, n))             # along-track unit vector (east, north)
-    np.sin(th, out=along[0])
-    np.cos(th, out=along[1])
-    ue, un = along
-    across = np.empty((2, n))            # d(velocity direction) / d(theta)
-    across[0] = un
-    np.negative(ue, out=across[1])
-    tp = np.empty((5, n))                # dt^1 .. dt^5
-    tp[0] = dt
-    for i in range(1, 5):
-        np.multiply(tp[i - 1], dt, out=tp[i])
-    app, apv, apa = qa * tp[4:1:-1] / _CHAIN_POS
+    ue, un = np.sin(th), np.cos(th)     # along-track unit vector (east, north)
+    ne, nn = un, -ue                     # d(velocity direction) / d(theta)
+    t1 = dt
+    t2 = t1 * t1
+    t3 = t2 * t1
+    t4 = t3 * t1
+    t5 = t4 * t1
+    app, apv, apa = qa * t5 / 20, qa * t4 / 8, qa * t3 / 6
     qwv = qw * v
-    cll = qwv * v * tp[4] / 20
-    clt, clw = qwv * tp[3:1:-1] / _CHAIN_POS[1:]
-    flat = p.reshape(36, n)
-    # Position block: (0, 0), (1, 1), (0, 1), (1, 0).
-    pa = app * along
-    ca = cll * across
-    e = pa[0] * un
-    e += ca[0] * across[1]
-    pa *= along
-    ca *= across
-    pa += ca
-    pa += qp * dt
-    flat[0:8:7] += pa
-    flat[1] += e
-    flat[6] += e
-    # Position against heading, speed, yaw rate, acceleration (columns 2..5) and back.
-    cross = np.empty((2, 4, n))
-    np.multiply(across, clt, out=cross[:, 0])
-    np.multiply(along, apv, out=cross[:, 1])
-    np.multiply(across, clw, out=cross[:, 2])
-    np.multiply(along, apa, out=cross[:, 3])
-    p[0:2, 2:6] += cross
-    p[2:6, 0:2] += cross.transpose(1, 0, 2)
-    # The chains' last two states: (heading, yaw rate) and (speed, acceleration).
-    ends = np.array([qw, qa])[:, None, None] * tp[2::-1] / _CHAIN_END       # (2, 3, n)
-    flat[14:22:7] += ends[:, 0]          # (2, 2), (3, 3)
-    flat[16:24:7] += ends[:, 1]          # (2, 4), (3, 5)
-    flat[26:34:7] += ends[:, 1]          # (4, 2), (5, 3)
-    flat[28:36:7] += ends[:, 2]          # (4, 4), (5, 5)
+    cll, clt, clw = qwv * v * t5 / 20, qwv * t4 / 8, qwv * t3 / 6
+    walk = qp * t1
+    p[0, 0] += app * ue * ue + cll * ne * ne + walk
+    p[1, 1] += app * un * un + cll * nn * nn + walk
+    e = app * ue * un + cll * ne * nn
+    p[0, 1] += e
+    p[1, 0] += e
+    cross = np.stack([ue * apv, un * apv, ue * apa, un * apa, ne * clt, nn * clt,
+                      ne * clw, nn * clw])
+    p[_CROSS_POS, _CROSS_COMP] += cross
+    p[_CROSS_COMP, _CROSS_POS] += cross
+    p[3, 3] += qa * t3 / 3
+    e = qa * t2 / 2
+    p[3, 5] += e
+    p[5, 3] += e
+    p[5, 5] += qa * t1
+    p[2, 2] += qw * t3 / 3
+    e = qw * t2 / 2
+    p[2, 4] += e
+    p[4, 2] += e
+    p[4, 4] += qw * t1
 
 
 def _rts(post, keep_p, keep_prior, keep_pp, keep_j, stepped, post_a, keep_pa, keep_ppa,
