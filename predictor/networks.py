@@ -125,15 +125,30 @@ class GRUNet(nn.Module):
     from the flattened history (so it starts from a ridge-like fit).
 
     ``forward(seq)``: (n, steps, n_in) -> (n, n_out).
+
+    ``dropout``: probability of zeroing a unit of the GRU's final state (the head's input)
+    in training mode, the survivors scaled by 1 / (1 - dropout); the masks come from the
+    :class:`torch.Generator` in ``generator`` (set it before training: never the global
+    RNG). No parameters, so the state dict does not depend on it.
     """
 
-    def __init__(self, n_in: int, steps: int, n_out: int, hidden: int = 64):
+    def __init__(self, n_in: int, steps: int, n_out: int, hidden: int = 64,
+                 dropout: float = 0.0):
         super().__init__()
         self.n_in, self.steps, self.n_out, self.hidden = n_in, steps, n_out, hidden
+        self.dropout = float(dropout)
+        self.generator: torch.Generator | None = None
         self.gru = nn.GRU(n_in, hidden, batch_first=True)
         self.head = nn.Sequential(nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, n_out))
         self.skip = nn.Linear(n_in * steps, n_out)
 
     def forward(self, seq: torch.Tensor) -> torch.Tensor:
         _, h = self.gru(seq)
-        return self.head(h[0]) + self.skip(seq.reshape(seq.shape[0], -1))
+        state = h[0]
+        if self.training and self.dropout > 0:
+            if self.generator is None:
+                raise RuntimeError("GRUNet.generator must be set to train with dropout")
+            keep = 1.0 - self.dropout
+            mask = torch.rand(state.shape, generator=self.generator) < keep
+            state = state * mask.to(state.dtype) / keep
+        return self.head(state) + self.skip(seq.reshape(seq.shape[0], -1))

@@ -51,20 +51,27 @@ class GRUPredictor:
 
     Parameters: ``hidden`` GRU units (64), ``use_context`` (use ``Windows.context`` when the
     training windows have it), ``train`` (:class:`TrainConfig`), ``max_windows`` drawn for
-    training (0 = all), ``seed``.
+    training (0 = all), ``n_models`` networks trained one after the other from the same
+    seeded generator (so each starts from other weights and batches) whose outputs are
+    averaged (a seed ensemble; 1 = a single network), ``dropout`` on the GRU's final state
+    while training, in [0, 1), ``seed``.
 
-    Learned state: ``net_``, ``normalizer_``, ``target_scale_`` (HORIZON * 2,) [m],
-    ``context_names_`` (the context columns used), ``history_``.
+    Learned state: ``nets_`` (``n_models`` :class:`GRUNet`), ``normalizer_``,
+    ``target_scale_`` (HORIZON * 2,) [m], ``context_names_`` (the context columns used),
+    ``history_`` (one :class:`TrainResult` per network: "gru", "gru_1", ...).
     """
 
     name = "gru"
 
     def __init__(self, hidden: int = 64, use_context: bool = True,
-                 train: TrainConfig | None = None, max_windows: int = 200_000, seed: int = 0):
+                 train: TrainConfig | None = None, max_windows: int = 200_000,
+                 n_models: int = 1, dropout: float = 0.0, seed: int = 0):
         self.hidden = hidden
         self.use_context = use_context
         self.train = train
         self.max_windows = max_windows
+        self.n_models = n_models
+        self.dropout = dropout
         self.seed = seed
 
     def _train_config(self) -> TrainConfig:
@@ -74,7 +81,12 @@ class GRUPredictor:
     def _validate(self) -> None:
         _check_int("GRUPredictor", "hidden", self.hidden, 1)
         _check_int("GRUPredictor", "max_windows", self.max_windows, 0)
+        _check_int("GRUPredictor", "n_models", self.n_models, 1)
         _check_int("GRUPredictor", "seed", self.seed, 0)
+        if not (isinstance(self.dropout, (int, float)) and not isinstance(self.dropout, bool)
+                and 0.0 <= self.dropout < 1.0):
+            raise ConfigError(f"The 'dropout' parameter of GRUPredictor must be a float in the "
+                              f"range [0, 1). Got {self.dropout!r} instead.")
         if not isinstance(self.use_context, bool):
             raise ConfigError(f"The 'use_context' parameter of GRUPredictor must be a bool. "
                               f"Got {self.use_context!r} instead.")
@@ -123,19 +135,25 @@ class GRUPredictor:
         scale = y_train.std(axis=0)
         self.target_scale_ = np.where(scale > 1e-6, scale, 1.0)
         n_in = self.normalizer_.low_.shape[0]
-        self.net_ = init_parameters(GRUNet(n_in, HISTORY, HORIZON * 2, self.hidden), generator)
         tr = (self._inputs(train_windows),
               torch.from_numpy((y_train / self.target_scale_).astype(np.float32)))
         va = (self._inputs(val_windows),
               torch.from_numpy((_targets(val_windows) / self.target_scale_).astype(np.float32)))
         loss = (lambda m, x, y: torch.mean((m(x) - y) ** 2))
-        self.history_: dict[str, TrainResult] = {
-            "gru": fit_module(self.net_, loss, tr, va, generator=generator,
-                              config=self._train_config())}
+        self.nets_: list[GRUNet] = []
+        self.history_: dict[str, TrainResult] = {}
+        for k in range(self.n_models):
+            net = init_parameters(GRUNet(n_in, HISTORY, HORIZON * 2, self.hidden,
+                                         float(self.dropout)), generator)
+            net.generator = generator
+            self.history_["gru" if k == 0 else f"gru_{k}"] = fit_module(
+                net, loss, tr, va, generator=generator, config=self._train_config())
+            net.generator = None
+            self.nets_.append(net)
         return self
 
     def _check_fitted(self) -> None:
-        if not hasattr(self, "net_"):
+        if not hasattr(self, "nets_"):
             raise ConfigError("this GRUPredictor is not fitted yet: call fit() or load_model()")
 
     def predict_host(self, windows: Windows) -> np.ndarray:
@@ -143,8 +161,9 @@ class GRUPredictor:
         self._check_fitted()
         if not isinstance(windows, Windows):
             raise InputError(f"predict expects Windows, got {type(windows).__name__}")
+        x = self._inputs(windows)
         with torch.inference_mode():
-            out = self.net_(self._inputs(windows)).numpy().astype(np.float64)
+            out = np.mean([net(x).numpy().astype(np.float64) for net in self.nets_], axis=0)
         disp = (out * self.target_scale_).reshape(len(windows), HORIZON, 2)
         return _constant_velocity_host(windows) + disp
 
@@ -160,17 +179,19 @@ class GRUPredictor:
         self._check_fitted()
         config = {"hidden": self.hidden, "use_context": self.use_context,
                   "train": self._train_config().to_dict(), "max_windows": self.max_windows,
-                  "seed": self.seed}
+                  "n_models": self.n_models, "dropout": self.dropout, "seed": self.seed}
         stats = {"normalizer": self.normalizer_.to_json(),
                  "target_scale_m": self.target_scale_.tolist(),
                  "context_names": list(self.context_names_)}
-        tensors = {f"net.{k}": v for k, v in self.net_.state_dict().items()}
+        tensors = {f"{_prefix(i)}{k}": v for i, net in enumerate(self.nets_)
+                   for k, v in net.state_dict().items()}
         return config, stats, tensors
 
     @classmethod
     def _restore(cls, config: dict, stats: dict, tensors: dict) -> GRUPredictor:
         self = cls(hidden=config["hidden"], use_context=config["use_context"],
                    train=TrainConfig(**config["train"]), max_windows=config["max_windows"],
+                   n_models=config.get("n_models", 1), dropout=config.get("dropout", 0.0),
                    seed=config["seed"])
         self._validate()
         self.normalizer_ = Normalizer.from_json(stats["normalizer"])
@@ -185,11 +206,19 @@ class GRUPredictor:
         if scale.shape != (HORIZON * 2,) or not (np.isfinite(scale).all() and (scale > 0).all()):
             raise InputError(f"target_scale_m must be {HORIZON * 2} positive numbers")
         self.target_scale_ = scale
-        self.net_ = GRUNet(n_in, HISTORY, HORIZON * 2, self.hidden)
-        _load_prefixed({"net.": self.net_}, tensors)
-        self.net_.eval()
+        self.nets_ = [GRUNet(n_in, HISTORY, HORIZON * 2, self.hidden, float(self.dropout))
+                      for _ in range(self.n_models)]
+        _load_prefixed({_prefix(i): net for i, net in enumerate(self.nets_)}, tensors)
+        for net in self.nets_:
+            net.eval()
         self.history_ = {}
         return self
+
+
+def _prefix(member: int) -> str:
+    """Weight-name prefix of ensemble member ``member``: "net." for the first (what
+    single-network folders have always stored), "net1.", "net2.", ... for the others."""
+    return "net." if member == 0 else f"net{member}."
 
 
 def _usable(windows: Windows) -> np.ndarray:
