@@ -126,6 +126,9 @@ class GRUNet(nn.Module):
 
     ``forward(seq)``: (n, steps, n_in) -> (n, n_out).
 
+    ``n_skip``: the skip sees the first ``n_skip`` features of every step only (None: all
+    ``n_in``; 0: no skip layer).
+
     ``dropout``: probability of zeroing a unit of the GRU's final state (the head's input)
     in training mode, the survivors scaled by 1 / (1 - dropout); the masks come from the
     :class:`torch.Generator` in ``generator`` (set it before training: never the global
@@ -133,14 +136,15 @@ class GRUNet(nn.Module):
     """
 
     def __init__(self, n_in: int, steps: int, n_out: int, hidden: int = 64,
-                 dropout: float = 0.0):
+                 dropout: float = 0.0, n_skip: int | None = None):
         super().__init__()
         self.n_in, self.steps, self.n_out, self.hidden = n_in, steps, n_out, hidden
+        self.n_skip = n_in if n_skip is None else int(n_skip)
         self.dropout = float(dropout)
         self.generator: torch.Generator | None = None
         self.gru = nn.GRU(n_in, hidden, batch_first=True)
         self.head = nn.Sequential(nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, n_out))
-        self.skip = nn.Linear(n_in * steps, n_out)
+        self.skip = nn.Linear(self.n_skip * steps, n_out) if self.n_skip else None
 
     def forward(self, seq: torch.Tensor) -> torch.Tensor:
         _, h = self.gru(seq)
@@ -151,4 +155,7 @@ class GRUNet(nn.Module):
             keep = 1.0 - self.dropout
             mask = torch.rand(state.shape, generator=self.generator) < keep
             state = state * mask.to(state.dtype) / keep
-        return self.head(state) + self.skip(seq.reshape(seq.shape[0], -1))
+        out = self.head(state)
+        if self.skip is not None:
+            out = out + self.skip(seq[..., :self.n_skip].reshape(seq.shape[0], -1))
+        return out

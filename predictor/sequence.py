@@ -31,6 +31,7 @@ OWN_FEATURES = ("x_rel_m", "y_rel_m", "dx_m", "dy_m", "speed_mps", "accel_lon_mp
                 "cos_rel_heading")
 """The target's own per-sample input features, in column order (context ones follow)."""
 
+_SKIPS = ("own", "all", "none")
 _PLAIN = ("speed_mps", "accel_lon_mps2", "accel_lat_mps2", "yaw_rate_dps", "steering_wheel_deg")
 
 
@@ -54,7 +55,10 @@ class GRUPredictor:
     training (0 = all), ``n_models`` networks trained one after the other from the same
     seeded generator (so each starts from other weights and batches) whose outputs are
     averaged (a seed ensemble; 1 = a single network), ``dropout`` on the GRU's final state
-    while training, in [0, 1), ``seed``.
+    while training, in [0, 1), ``skip``: what the linear skip from the flattened history
+    sees: "own" (the target's own features: the context, 2 x 18 columns a step, only
+    through the GRU, which generalises better on the few NGSIM scenarios), "all" or
+    "none", ``seed``.
 
     Learned state: ``nets_`` (``n_models`` :class:`GRUNet`), ``normalizer_``,
     ``target_scale_`` (HORIZON * 2,) [m], ``context_names_`` (the context columns used),
@@ -65,13 +69,14 @@ class GRUPredictor:
 
     def __init__(self, hidden: int = 64, use_context: bool = True,
                  train: TrainConfig | None = None, max_windows: int = 200_000,
-                 n_models: int = 1, dropout: float = 0.0, seed: int = 0):
+                 n_models: int = 1, dropout: float = 0.0, skip: str = "own", seed: int = 0):
         self.hidden = hidden
         self.use_context = use_context
         self.train = train
         self.max_windows = max_windows
         self.n_models = n_models
         self.dropout = dropout
+        self.skip = skip
         self.seed = seed
 
     def _train_config(self) -> TrainConfig:
@@ -87,6 +92,9 @@ class GRUPredictor:
                 and 0.0 <= self.dropout < 1.0):
             raise ConfigError(f"The 'dropout' parameter of GRUPredictor must be a float in the "
                               f"range [0, 1). Got {self.dropout!r} instead.")
+        if self.skip not in _SKIPS:
+            raise ConfigError(f"The 'skip' parameter of GRUPredictor must be one of "
+                              f"{list(_SKIPS)}. Got {self.skip!r} instead.")
         if not isinstance(self.use_context, bool):
             raise ConfigError(f"The 'use_context' parameter of GRUPredictor must be a bool. "
                               f"Got {self.use_context!r} instead.")
@@ -143,14 +151,18 @@ class GRUPredictor:
         self.nets_: list[GRUNet] = []
         self.history_: dict[str, TrainResult] = {}
         for k in range(self.n_models):
-            net = init_parameters(GRUNet(n_in, HISTORY, HORIZON * 2, self.hidden,
-                                         float(self.dropout)), generator)
+            net = init_parameters(self._net(n_in), generator)
             net.generator = generator
             self.history_["gru" if k == 0 else f"gru_{k}"] = fit_module(
                 net, loss, tr, va, generator=generator, config=self._train_config())
             net.generator = None
             self.nets_.append(net)
         return self
+
+    def _net(self, n_in: int) -> GRUNet:
+        """A fresh (untrained) network for ``n_in`` input features."""
+        n_skip = {"all": n_in, "own": len(OWN_FEATURES), "none": 0}[self.skip]
+        return GRUNet(n_in, HISTORY, HORIZON * 2, self.hidden, float(self.dropout), n_skip)
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "nets_"):
@@ -179,7 +191,8 @@ class GRUPredictor:
         self._check_fitted()
         config = {"hidden": self.hidden, "use_context": self.use_context,
                   "train": self._train_config().to_dict(), "max_windows": self.max_windows,
-                  "n_models": self.n_models, "dropout": self.dropout, "seed": self.seed}
+                  "n_models": self.n_models, "dropout": self.dropout, "skip": self.skip,
+                  "seed": self.seed}
         stats = {"normalizer": self.normalizer_.to_json(),
                  "target_scale_m": self.target_scale_.tolist(),
                  "context_names": list(self.context_names_)}
@@ -192,6 +205,7 @@ class GRUPredictor:
         self = cls(hidden=config["hidden"], use_context=config["use_context"],
                    train=TrainConfig(**config["train"]), max_windows=config["max_windows"],
                    n_models=config.get("n_models", 1), dropout=config.get("dropout", 0.0),
+                   skip=config.get("skip", "all"),  # folders from before 'skip': "all"
                    seed=config["seed"])
         self._validate()
         self.normalizer_ = Normalizer.from_json(stats["normalizer"])
@@ -206,8 +220,7 @@ class GRUPredictor:
         if scale.shape != (HORIZON * 2,) or not (np.isfinite(scale).all() and (scale > 0).all()):
             raise InputError(f"target_scale_m must be {HORIZON * 2} positive numbers")
         self.target_scale_ = scale
-        self.nets_ = [GRUNet(n_in, HISTORY, HORIZON * 2, self.hidden, float(self.dropout))
-                      for _ in range(self.n_models)]
+        self.nets_ = [self._net(n_in) for _ in range(self.n_models)]
         _load_prefixed({_prefix(i): net for i, net in enumerate(self.nets_)}, tensors)
         for net in self.nets_:
             net.eval()

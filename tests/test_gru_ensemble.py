@@ -1,9 +1,10 @@
-"""GRUPredictor's seed ensemble (n_models) and seeded dropout: averaging, determinism,
-persistence and parameter checks."""
+"""GRUPredictor's seed ensemble (n_models), seeded dropout and skip choice: averaging,
+determinism, persistence and parameter checks."""
 
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -24,6 +25,14 @@ FAST = TrainConfig(lr=1e-2, max_epochs=2, patience=1)
 def data():
     return lane_change_windows(8, seed=31), lane_change_windows(3, seed=32), \
         lane_change_windows(3, seed=33)
+
+
+def _with_context(windows, seed):
+    """``windows`` with 18 context columns of random values, a quarter of them missing."""
+    rng = np.random.default_rng(seed)
+    ctx = rng.normal(size=(len(windows), 16, 18))
+    ctx[rng.random(ctx.shape) < 0.25] = np.nan
+    return replace(windows, context=ctx, context_names=tuple(f"c{k}" for k in range(18)))
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +82,37 @@ def test_dropout_masks_come_from_the_generator_and_only_in_training():
     assert not torch.equal(net(x).detach(), outs[0])  # the next draw masks other units
 
 
+@pytest.mark.parametrize("skip, width", [("own", 11), ("all", 11 + 2 * 18), ("none", None)])
+def test_skip_sees_what_it_is_told(skip, width, data, tmp_path):
+    train, val, test = (_with_context(w, seed) for seed, w in enumerate(data))
+    model = GRUPredictor(hidden=4, train=FAST, skip=skip).fit(train, val)
+    net = model.nets_[0]
+    assert model.context_names_ and net.n_in == 11 + 2 * len(model.context_names_)
+    if width is None:
+        assert net.skip is None
+    else:
+        assert net.skip.in_features == width * 16
+    save_model(model, tmp_path / skip, data_id="d", split_seed=0)
+    np.testing.assert_array_equal(load_model(tmp_path / skip).predict(test), model.predict(test))
+
+
+def test_folders_from_before_the_new_parameters_load_as_single_full_skip(data, tmp_path):
+    train, val, test = data
+    model = GRUPredictor(hidden=4, train=FAST, skip="all").fit(train, val)
+    save_model(model, tmp_path / "m", data_id="d", split_seed=0)
+    meta_path = tmp_path / "m" / "model.json"
+    meta = json.loads(meta_path.read_text())
+    for key in ("n_models", "dropout", "skip"):
+        del meta["config"][key]
+    meta_path.write_text(json.dumps(meta))
+    back = load_model(tmp_path / "m")
+    assert (back.n_models, back.dropout, back.skip) == (1, 0.0, "all")
+    np.testing.assert_array_equal(back.predict(test), model.predict(test))
+
+
 @pytest.mark.parametrize("params, match", [
+    ({"skip": "context"}, r"'skip' parameter of GRUPredictor must be one of \['own', 'all', "
+                          r"'none'\]. Got 'context' instead"),
     ({"n_models": 0}, "'n_models' parameter of GRUPredictor"),
     ({"n_models": 1.5}, "'n_models' parameter of GRUPredictor"),
     ({"dropout": 1.0}, r"'dropout' parameter of GRUPredictor must be a float in the range "
