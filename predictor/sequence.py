@@ -69,7 +69,7 @@ class GRUPredictor:
 
     def __init__(self, hidden: int = 64, use_context: bool = True,
                  train: TrainConfig | None = None, max_windows: int = 200_000,
-                 n_models: int = 1, dropout: float = 0.0, skip: str = "own", seed: int = 0):
+                 n_models: int = 3, dropout: float = 0.0, skip: str = "own", seed: int = 0):
         self.hidden = hidden
         self.use_context = use_context
         self.train = train
