@@ -52,7 +52,7 @@ class GRUPredictor:
 
     Parameters: ``hidden`` GRU units (64), ``use_context`` (use ``Windows.context`` when the
     training windows have it), ``train`` (:class:`TrainConfig`), ``max_windows`` drawn for
-    training (0 = all), ``n_models`` networks trained one after the other from the same
+    training (0 = all), ``n_models`` (3) networks trained one after the other from the same
     seeded generator (so each starts from other weights and batches) whose outputs are
     averaged (a seed ensemble; 1 = a single network), ``dropout`` on the GRU's final state
     while training, in [0, 1), ``skip``: what the linear skip from the flattened history

@@ -85,7 +85,7 @@ def test_dropout_masks_come_from_the_generator_and_only_in_training():
 @pytest.mark.parametrize("skip, width", [("own", 11), ("all", 11 + 2 * 18), ("none", None)])
 def test_skip_sees_what_it_is_told(skip, width, data, tmp_path):
     train, val, test = (_with_context(w, seed) for seed, w in enumerate(data))
-    model = GRUPredictor(hidden=4, train=FAST, skip=skip).fit(train, val)
+    model = GRUPredictor(hidden=4, train=FAST, n_models=1, skip=skip).fit(train, val)
     net = model.nets_[0]
     assert model.context_names_ and net.n_in == 11 + 2 * len(model.context_names_)
     if width is None:
@@ -98,7 +98,7 @@ def test_skip_sees_what_it_is_told(skip, width, data, tmp_path):
 
 def test_folders_from_before_the_new_parameters_load_as_single_full_skip(data, tmp_path):
     train, val, test = data
-    model = GRUPredictor(hidden=4, train=FAST, skip="all").fit(train, val)
+    model = GRUPredictor(hidden=4, train=FAST, n_models=1, skip="all").fit(train, val)
     save_model(model, tmp_path / "m", data_id="d", split_seed=0)
     meta_path = tmp_path / "m" / "model.json"
     meta = json.loads(meta_path.read_text())
