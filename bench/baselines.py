@@ -36,9 +36,7 @@ from sim.windows import build_windows  # noqa: E402
 
 def only_source(ds: Dataset, source: str) -> Dataset:
     keep = ds.scenarios.filter(pc.equal(ds.scenarios.column("source"), source))
-    ids = keep.column("scenario_id")
-    return Dataset(ds.trajectories.filter(pc.is_in(ds.trajectories.column("scenario_id"),
-                                                   value_set=ids)), keep, ds.meta)
+    return ds.select(keep.column("scenario_id").to_pylist())
 
 
 def table(w, what, n_boot=200):

@@ -42,9 +42,7 @@ from sim.windows import DEFAULT_STRIDE_STEPS, build_windows  # noqa: E402
 
 def only_source(ds: Dataset, source: str) -> Dataset:
     keep = ds.scenarios.filter(pc.equal(ds.scenarios.column("source"), source))
-    ids = keep.column("scenario_id")
-    return Dataset(ds.trajectories.filter(pc.is_in(ds.trajectories.column("scenario_id"),
-                                                   value_set=ids)), keep, ds.meta)
+    return ds.select(keep.column("scenario_id").to_pylist())
 
 
 def splits(windows):

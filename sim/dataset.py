@@ -96,6 +96,15 @@ class Dataset:
     def scenario_ids(self) -> list[str]:
         return self.scenarios.column("scenario_id").to_pylist()
 
+    def select(self, scenario_ids) -> Dataset:
+        """The dataset of only the scenarios named in ``scenario_ids`` (rows keep their
+        order; ids that are not in it are ignored)."""
+        wanted = pa.array(sorted(set(scenario_ids)), pa.string())
+        return Dataset(
+            self.trajectories.filter(pc.is_in(self.trajectories.column("scenario_id"), wanted)),
+            self.scenarios.filter(pc.is_in(self.scenarios.column("scenario_id"), wanted)),
+            self.meta)
+
 
 def conform(table: pa.Table, schema: pa.Schema, what: str) -> pa.Table:
     """`table` with exactly `schema`'s columns in order (absent nullable ones as nulls).

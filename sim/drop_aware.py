@@ -15,8 +15,6 @@ from __future__ import annotations
 from collections import defaultdict
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.compute as pc
 
 from predictor import Windows
 
@@ -60,11 +58,7 @@ def drop_aware_windows(ds: Dataset, scenario_ids, *, seed: int = 0, **window_arg
     from .reconstruct import host_view, observed_values, reconstruct_all, scenario_key
     from .windows import make_windows, scenario_series
 
-    wanted = pa.array(sorted(set(scenario_ids)))
-    part = Dataset(ds.trajectories.filter(pc.is_in(ds.trajectories.column("scenario_id"),
-                                                   wanted)),
-                   ds.scenarios.filter(pc.is_in(ds.scenarios.column("scenario_id"), wanted)),
-                   ds.meta)
+    part = ds.select(scenario_ids)
     frames = scenario_frames(part)
     series = {s.scenario_id: s for s in scenario_series(part)}
     groups = defaultdict(list)

@@ -20,8 +20,6 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.compute as pc
 
 from .config import SweepConfig
 
@@ -233,16 +231,12 @@ def context(prepared: Prepared) -> Context:
 
 def _build(prepared: Prepared) -> Context:
     from sim.broadcast import scenario_frames
-    from sim.dataset import Dataset, read_dataset
+    from sim.dataset import read_dataset
     from sim.windows import scenario_series
 
     config = prepared.sweep_config
     ds = read_dataset(prepared.dataset)
-    wanted = pa.array(list(prepared.test_ids))
-    test = Dataset(ds.trajectories.filter(pc.is_in(ds.trajectories.column("scenario_id"),
-                                                   wanted)),
-                   ds.scenarios.filter(pc.is_in(ds.scenarios.column("scenario_id"), wanted)),
-                   ds.meta)
+    test = ds.select(prepared.test_ids)
     started = time.perf_counter()
     frames = scenario_frames(test)
     encode_s = time.perf_counter() - started

@@ -80,65 +80,63 @@ def headline(r, *, step: int = 10) -> list[dict]:
     return rows
 
 
-def _plot_vs_drop(r, path: Path) -> Path:
+def _panels(r, path: Path, draw) -> Path:
+    """One panel per drop model (columns) and axis (rows); ``draw(ax, family, burst, axis,
+    combos)`` fills one with a line per estimator x predictor."""
     models = _models(r)
     combos = sorted({(e, p) for e, p in zip(r["estimator"], r["predictor"])})
     fig, axes = plt.subplots(2, len(models), figsize=(5 * len(models), 8), squeeze=False,
                              sharey="row")
-    rates = sorted(set(r["drop_rate"].tolist()))
     for j, (family, burst) in enumerate(models):
         for i, axis in enumerate(("longitudinal", "lateral")):
-            ax = axes[i, j]
-            for estimator, predictor in combos:
-                mean, lo, hi = [], [], []
-                for rate in rates:
-                    m = _select(r, drop_model=family, burst=burst, drop_rate=float(rate),
-                                estimator=estimator, predictor=predictor, axis=axis, step=10)
-                    v = r["p90_abs_m"][m]
-                    mean.append(v.mean() if v.size else np.nan)
-                    lo.append(v.min() if v.size else np.nan)
-                    hi.append(v.max() if v.size else np.nan)
-                line, = ax.plot(rates, mean, marker="o", ms=3, label=f"{estimator} / {predictor}")
-                ax.fill_between(rates, lo, hi, color=line.get_color(), alpha=0.15)
-            ax.set_title(f"{_model_label(family, burst)}: {axis}")
-            ax.set_xlabel("drop rate")
-            ax.set_ylabel("P90 |error| at 1 s [m]")
-            ax.grid(alpha=0.3)
+            draw(axes[i, j], family, burst, axis, combos)
+            axes[i, j].grid(alpha=0.3)
     axes[0, 0].legend(fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+def _plot_vs_drop(r, path: Path) -> Path:
+    rates = sorted(set(r["drop_rate"].tolist()))
+
+    def draw(ax, family, burst, axis, combos):
+        for estimator, predictor in combos:
+            mean, lo, hi = [], [], []
+            for rate in rates:
+                m = _select(r, drop_model=family, burst=burst, drop_rate=float(rate),
+                            estimator=estimator, predictor=predictor, axis=axis, step=10)
+                v = r["p90_abs_m"][m]
+                mean.append(v.mean() if v.size else np.nan)
+                lo.append(v.min() if v.size else np.nan)
+                hi.append(v.max() if v.size else np.nan)
+            line, = ax.plot(rates, mean, marker="o", ms=3, label=f"{estimator} / {predictor}")
+            ax.fill_between(rates, lo, hi, color=line.get_color(), alpha=0.15)
+        ax.set_title(f"{_model_label(family, burst)}: {axis}")
+        ax.set_xlabel("drop rate")
+        ax.set_ylabel("P90 |error| at 1 s [m]")
+    return _panels(r, path, draw)
 
 
 def _plot_per_step(r, rate: float, path: Path) -> Path | None:
-    models = _models(r)
-    combos = sorted({(e, p) for e, p in zip(r["estimator"], r["predictor"])})
     if not _select(r, drop_rate=rate).any():
         return None
-    fig, axes = plt.subplots(2, len(models), figsize=(5 * len(models), 8), squeeze=False,
-                             sharey="row")
-    for j, (family, burst) in enumerate(models):
-        for i, axis in enumerate(("longitudinal", "lateral")):
-            ax = axes[i, j]
-            for estimator, predictor in combos:
-                steps, means = [], []
-                for step in range(1, 11):
-                    m = _select(r, drop_model=family, burst=burst, drop_rate=rate,
-                                estimator=estimator, predictor=predictor, axis=axis, step=step)
-                    if m.any():
-                        steps.append(step * 0.1)
-                        means.append(r["p90_abs_m"][m].mean())
-                ax.plot(steps, means, marker="o", ms=3, label=f"{estimator} / {predictor}")
-            ax.set_title(f"{_model_label(family, burst)}, {rate:.0%} loss: {axis}")
-            ax.set_xlabel("prediction horizon [s]")
-            ax.set_ylabel("P90 |error| [m]")
-            ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+
+    def draw(ax, family, burst, axis, combos):
+        for estimator, predictor in combos:
+            steps, means = [], []
+            for step in range(1, 11):
+                m = _select(r, drop_model=family, burst=burst, drop_rate=rate,
+                            estimator=estimator, predictor=predictor, axis=axis, step=step)
+                if m.any():
+                    steps.append(step * 0.1)
+                    means.append(r["p90_abs_m"][m].mean())
+            ax.plot(steps, means, marker="o", ms=3, label=f"{estimator} / {predictor}")
+        ax.set_title(f"{_model_label(family, burst)}, {rate:.0%} loss: {axis}")
+        ax.set_xlabel("prediction horizon [s]")
+        ax.set_ylabel("P90 |error| [m]")
+    return _panels(r, path, draw)
 
 
 def _reconstruction(prepared, config, path: Path) -> Path | None:
