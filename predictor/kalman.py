@@ -61,7 +61,7 @@ import math
 
 import numpy as np
 
-from .ctra import jacobian_matrix, predict_mean, predict_terms
+from .ctra import jacobian_matrix, predict_mean
 from .estimator import Estimator
 from .reception import Frames, TIME_EPS_S
 from .signals import INDEX, SIGNALS
@@ -161,13 +161,13 @@ class Kalman(Estimator):
             age = age_all[lo:hi].ravel()
             at_frame = known & (np.abs(age) <= TIME_EPS_S)
             flat = out[lo:hi].reshape(-1, len(SIGNALS))
+            rows = (senders * n_used + last).ravel()             # sender-major (s, k)
             if table is not None:
-                np.take(table, (senders * n_used + last).ravel(), axis=0, out=flat)
+                np.take(table, rows, axis=0, out=flat)
             else:
                 flat[:] = values[np.repeat(senders.ravel(), n_steps), last.ravel()]
             if not known.all():
                 flat[~known] = np.nan
-            rows = (last * n_senders + senders).ravel()          # frame-major (k, s)
             lacks = np.isnan(flat) & at_frame[:, None]
             which = np.nonzero(lacks) if lacks.any() else None
             if which is not None:
@@ -176,7 +176,7 @@ class Kalman(Estimator):
             need[rows[between]] = True
             blocks.append((flat, which, rows, between, age))
         post, heard = self._filter(frames, frames.mode == "offline", need)
-        slot = np.cumsum(need) - 1                            # frame-major row -> table row
+        slot = np.cumsum(need) - 1                           # sender-major row -> table row
         # Pass 2: what a frame lacks from the filter; between frames, the filter's state
         # predicted to the grid time.
         for flat, which, rows, between, age in blocks:
@@ -206,236 +206,65 @@ class Kalman(Estimator):
         return out
 
     def _filter(self, frames: Frames, smooth: bool, need: np.ndarray):
-        """Run the filters over every sender's used frames, frame rank by frame rank.
+        """Run the filters over every sender's used frames (:func:`kalman_kernel.forward`,
+        compiled: one sender at a time, frame by frame).
 
-        ``need`` (n_used * n_senders,) bool marks the frames wanted, frame-major (entry
-        k * n_senders + s is sender s's k-th used frame). Returns two tables with a row
+        ``need`` (n_senders * n_used,) bool marks the frames wanted, sender-major (entry
+        s * n_used + k is sender s's k-th used frame). Returns two tables with a row
         per wanted frame, in that order: ``post`` (len(SIGNALS) + 1 columns) the posterior
         (or, with ``smooth``, smoothed) state in signal units, NaN before the filter
         starts, where a frame's reported speed failed :func:`speed_faults` the held
         reported speed in the speed column and the filter's speed [m/s] in the last
         column (NaN elsewhere), and ``heard`` (bool, len(SIGNALS) columns) whether each
         signal has been heard by then.
-
-        Components-first layout inside: state (6, S), covariance (6, 6, S), so each
-        operation runs on contiguous rows of n_senders values.
         """
+        from .kalman_kernel import forward    # numba: imported on first use (~0.3 s)
+
         n_senders, n_used = frames.gen_s.shape
         n_sig = len(SIGNALS)
-        gen = np.ascontiguousarray(frames.gen_s.T)                           # (K, S)
+        gen = np.ascontiguousarray(frames.gen_s)                             # (S, K)
         vals = frames.values                                                 # (S, K, 8)
-        sigma = frames.pos_sigma_m.T
+        sigma = frames.pos_sigma_m
         sigma = np.where(np.isfinite(sigma), sigma, self.pos_sigma_m)
         lsb_var = np.array([LSB[n] ** 2 / 12.0 for n in _CORE]) * _CORE_SCALE ** 2
-        pos_var = sigma ** 2 + lsb_var[0]                                     # (K, S)
-        aux_var = np.array([LSB[n] ** 2 / 12.0 for n in _AUX])[:, None]
-        qa = self.q_accel_mps3 ** 2
-        qw = math.radians(self.q_yaw_dps2) ** 2
-        qp = self.q_pos_mps ** 2
-        q_aux = (np.array([self.q_steer_dps, self.q_lat_mps3]) ** 2)[:, None]
-        prior_var = (_PRIOR_SD ** 2)[:, None]
-        scale = _CORE_SCALE[:, None]
-        inv_scale = _INV_SCALE[:, None]
-
-        faults, chord_v, chord_var, held_v = speed_faults(frames.gen_s, vals, sigma.T ** 2)
-        faults_t = np.ascontiguousarray(faults.T)                             # (K, S)
-        any_faults = bool(faults.any())
-        was_faulty = np.zeros(n_senders, bool)
-        x = np.zeros((6, n_senders))
-        p = np.zeros((6, 6, n_senders))
-        started = np.zeros(n_senders, bool)
-        g_last = np.zeros(n_senders)
-        xa = np.zeros((2, n_senders))
-        pa = np.zeros((2, n_senders))
-        started_a = np.zeros((2, n_senders), bool)
-        heard = np.zeros((n_sig, n_senders), bool)
+        pos_var = sigma ** 2 + lsb_var[0]                                     # (S, K)
+        aux_var = np.array([LSB[n] ** 2 / 12.0 for n in _AUX])
+        q_aux = np.array([self.q_steer_dps, self.q_lat_mps3]) ** 2
+        faults, chord_v, chord_var, held_v = speed_faults(frames.gen_s, vals, sigma ** 2)
+        any_faults = chord_v is not None
+        if not any_faults:
+            chord_v = chord_var = held_v = np.empty((0, 0))
         order = np.flatnonzero(need)
-        bounds = np.searchsorted(order, np.arange(n_used + 1) * n_senders)
-        n_need = order.size
-        post_t = np.empty((n_need, n_sig + 1))
-        post_t[:, _KIN] = np.nan
-        heard_t = np.empty((n_need, n_sig), bool)
-        row = np.empty((n_sig, n_senders))
-        if smooth:
-            post = np.full((n_used, 6, n_senders), np.nan)
-            post_a = np.full((n_used, 2, n_senders), np.nan)
-            keep_p = np.zeros((n_used, 6, 6, n_senders))
-            keep_prior = np.zeros((n_used, 6, n_senders))
-            keep_pp = np.zeros((n_used, 6, 6, n_senders))
-            keep_j = np.zeros((n_used, 10, n_senders))
-            keep_pa = np.zeros((n_used, 2, n_senders))
-            keep_ppa = np.ones((n_used, 2, n_senders))
-            stepped = np.zeros((n_used, n_senders), bool)
-            stepped_a = np.zeros((n_used, 2, n_senders), bool)
-        r = np.empty((6, n_senders))
-        r[:] = lsb_var[:, None]
-        eye = np.eye(6)[:, :, None]
-        # Work buffers, reused at every rank (out= everywhere: no allocation per rank).
-        tmp = np.empty((6, 6, n_senders))
-        rows01 = np.empty((2, 6, n_senders))         # rows 0, 1 of F P - P
-        rows_t = np.empty((2, 6, n_senders))
-        cols01 = np.empty((6, 2, n_senders))         # columns 0, 1 of (F P) F^T - F P
-        cols_t = np.empty((6, 2, n_senders))
-        pos_jac = np.empty((4, 2, n_senders))        # Jacobian's position rows
-        rows23 = np.empty((2, 6, n_senders))
-        cols23 = np.empty((6, 2, n_senders))
-        innov = np.empty(n_senders)
-        inv = np.empty(n_senders)
-        gain = np.empty((6, n_senders))
-        dx_gain = np.empty((6, n_senders))
-        present_all = np.isfinite(gen)                                       # (K, S)
-        aux_dt = np.empty(n_senders)
-        for k in range(n_used):
-            j = k % _RANK_BLOCK
-            if j == 0:
-                # A block of ranks components-first at once (one strided gather per
-                # block rather than per rank).
-                v_b = np.ascontiguousarray(vals[:, k:k + _RANK_BLOCK].transpose(1, 2, 0))
-                have8_b = np.isfinite(v_b) & present_all[k:k + _RANK_BLOCK, None, :]
-                z_b = v_b[:, _CORE_IDX] * scale                              # (b, 6, S)
-                have_b = have8_b[:, _CORE_IDX]
-                za_b = v_b[:, _AUX_IDX]
-                have_a_b = have8_b[:, _AUX_IDX]
-            g = gen[k]
-            z = z_b[j]
-            present = present_all[k]
-            have8 = have8_b[j]
-            have = have_b[j]
-            if any_faults:
-                faulty = faults_t[k]
-                have[3] &= ~faulty
-                restart = faulty & ~was_faulty & started & present
-                was_faulty = np.where(present, faulty, was_faulty)
-            step = started & present
-            dt = np.where(step, g - g_last, 0.0)
-            # Predict (rows not stepping have dt = 0: F = I, Q = 0). F = I + sparse entries.
-            dx, dy, t = predict_terms(x, dt, pos_jac)
-            # In place, rows then columns: rows / columns 0 and 1 read 2..5 before those
-            # change, 2 and 3 read only 4 and 5, which never change. Rows 0 and 1 (and
-            # columns 0 and 1) in one pass: p[r] += sum_c F[r, 2 + c] p[2 + c].
-            np.multiply(pos_jac[0][:, None], p[2], out=rows01)
-            for c in (1, 2, 3):
-                np.multiply(pos_jac[c][:, None], p[2 + c], out=rows_t)
-                rows01 += rows_t
-            p[0:2] += rows01
-            np.multiply(t, p[4:6], out=rows23)
-            p[2:4] += rows23
-            np.multiply(pos_jac[0][None], p[:, 2, None], out=cols01)
-            for c in (1, 2, 3):
-                np.multiply(pos_jac[c][None], p[:, 2 + c, None], out=cols_t)
-                cols01 += cols_t
-            p[:, 0:2] += cols01
-            np.multiply(t, p[:, 4:6], out=cols23)
-            p[:, 2:4] += cols23
-            _add_process_noise(p, x, dt, qa, qw, qp)
-            x[0] += dx
-            x[1] += dy
-            x[2] += x[4] * t
-            x[3] += x[5] * t
-            if smooth:
-                keep_prior[k] = x
-                keep_pp[k] = p
-                keep_j[k, 0:4] = pos_jac[:, 0]
-                keep_j[k, 4:8] = pos_jac[:, 1]
-                keep_j[k, 8] = t
-                keep_j[k, 9] = t
-                stepped[k] = step
-            # Update, one measured component at a time.
-            r[0] = r[1] = pos_var[k]
-            use = have & step
-            every = use.all()
-            for i in range(6):
-                mi = use[i]
-                if not every and not mi.any():
-                    continue
-                col = p[:, i]
-                np.subtract(z[i], x[i], out=innov)
-                if i == 2:
-                    innov += math.pi
-                    np.mod(innov, 2 * math.pi, out=innov)
-                    innov -= math.pi
-                np.add(col[i], r[i], out=inv)
-                np.divide(1.0, inv, out=inv)
-                if not every and not mi.all():
-                    inv[~mi] = 0.0
-                    innov[~mi] = 0.0
-                np.multiply(col, inv, out=gain)
-                np.multiply(gain, innov, out=dx_gain)
-                x += dx_gain
-                np.multiply(gain[:, None, :], p[i][None, :, :], out=tmp)
-                p -= tmp
-            x[2] = np.mod(x[2] + math.pi, 2 * math.pi) - math.pi
-            # Start the filters that get their first position.
-            start = ~started & have[0] & have[1]
-            if start.any():
-                hv = have[:, start]
-                x[:, start] = np.where(hv, z[:, start], 0.0)
-                p[:, :, start] = eye * np.where(hv, r[:, start], prior_var)[None, :, :]
-                started |= start
-            if any_faults and restart.any():
-                # The speed sensor was just found faulty: what the filter built on it is
-                # wrong, so restart from this frame with the speed along the fixes.
-                restart &= have[0] & have[1]
-                hv = have[:, restart]
-                zr = np.where(hv, z[:, restart], x[:, restart])
-                zr[3] = chord_v[restart, k]
-                var = np.where(hv, r[:, restart], prior_var)
-                var[3] = chord_var[restart, k]
-                x[:, restart] = zr
-                p[:, :, restart] = eye * var[None, :, :]
-                if smooth:
-                    stepped[k] &= ~restart
-            g_last = np.where(step | start, g, g_last)
-            # Aux random walks: predict from the previous used frame, update if measured.
-            have_a = have_a_b[j]
-            za = za_b[j]
-            step_a = started_a & present
-            if k:        # step_a implies frames k - 1 and k exist (dt finite)
-                np.subtract(g, gen[k - 1], out=aux_dt)
-                pa += q_aux * np.where(step_a, aux_dt, 0.0)
-            if smooth:
-                keep_ppa[k] = np.where(step_a, pa, 1.0)
-                stepped_a[k] = step_a
-            upd_a = have_a & step_a
-            gain_a = np.where(upd_a, pa / (pa + aux_var), 0.0)
-            xa += gain_a * np.where(upd_a, za - xa, 0.0)
-            pa *= 1.0 - gain_a
-            new_a = have_a & ~started_a
-            np.copyto(xa, za, where=new_a)
-            np.copyto(pa, aux_var, where=new_a)
-            started_a |= new_a
-            # The tables.
-            heard |= have8
-            row[_CORE_IDX] = np.where(started, x * inv_scale, np.nan)
-            row[_AUX_IDX] = np.where(started_a, xa, np.nan)
-            b0, b1 = bounds[k], bounds[k + 1]
-            if b1 > b0:
-                sel = order[b0:b1] - k * n_senders
-                post_t[b0:b1, :n_sig] = row[:, sel].T
-                heard_t[b0:b1] = heard[:, sel].T
-                if any_faults:
-                    fs = faulty[sel]
-                    if fs.any():
-                        block = post_t[b0:b1]
-                        block[fs, _KIN] = row[_SPEED, sel[fs]]
-                        block[fs, _SPEED] = held_v[sel[fs], k]
-            if smooth:
-                post[k] = np.where(started, x, np.nan)
-                post_a[k] = row[_AUX_IDX]
-                keep_p[k] = p
-                keep_pa[k] = pa
+        slot = np.cumsum(need) - 1
+        post_t = np.empty((order.size, n_sig + 1))
+        heard_t = np.empty((order.size, n_sig), bool)
+        k_s = (n_used, n_senders) if smooth else (0, n_senders)
+        post = np.full((k_s[0], 6, n_senders), np.nan)
+        post_a = np.full((k_s[0], 2, n_senders), np.nan)
+        keep_p = np.zeros((k_s[0], 6, 6, n_senders))
+        keep_prior = np.zeros((k_s[0], 6, n_senders))
+        keep_pp = np.zeros((k_s[0], 6, 6, n_senders))
+        keep_j = np.zeros((k_s[0], 10, n_senders))
+        keep_pa = np.zeros((k_s[0], 2, n_senders))
+        keep_ppa = np.ones((k_s[0], 2, n_senders))
+        stepped = np.zeros(k_s, bool)
+        stepped_a = np.zeros((k_s[0], 2, n_senders), bool)
+        forward(gen, vals, pos_var, faults, chord_v, chord_var, held_v, _CORE_SCALE, lsb_var,
+                _PRIOR_SD ** 2, aux_var, q_aux, self.q_accel_mps3 ** 2,
+                math.radians(self.q_yaw_dps2) ** 2, self.q_pos_mps ** 2, need, slot, post_t,
+                heard_t, smooth, post, post_a, keep_p, keep_prior, keep_pp, keep_j, keep_pa,
+                keep_ppa, stepped, stepped_a)
         if smooth:
             post, post_a = _rts(post, keep_p, keep_prior, keep_pp, keep_j, stepped,
                                 post_a, keep_pa, keep_ppa, stepped_a)
-            kk, ss = np.divmod(order, n_senders)
+            ss, kk = np.divmod(order, n_used)
             post_t[:, _CORE_IDX] = post[kk, :, ss] * _INV_SCALE
             post_t[:, _AUX_IDX] = post_a[kk, :, ss]
             if any_faults:
-                fs = faults_t[kk, ss]
+                fs = faults[ss, kk]
                 post_t[:, _KIN] = np.where(fs, post_t[:, _SPEED], np.nan)
                 post_t[:, _SPEED] = np.where(fs, held_v[ss, kk], post_t[:, _SPEED])
         return post_t, heard_t
-
 
 def speed_faults(gen_s: np.ndarray, values: np.ndarray, pos_var_m2: np.ndarray,
                  window_s: float = SPEED_CHECK_WINDOW_S):
@@ -484,8 +313,6 @@ def speed_faults(gen_s: np.ndarray, values: np.ndarray, pos_var_m2: np.ndarray,
 
 
 _FAULT_BLOCK = 32
-#: Frame ranks whose values :meth:`Kalman._filter` lays out components-first at once.
-_RANK_BLOCK = 64
 #: Grid steps the output passes of :meth:`Kalman.estimate` handle at once.
 _STEP_CHUNK = 1 << 15
 
@@ -536,49 +363,6 @@ def _speed_faults_block(gen_s, values, pos_var_m2, window_s):
         chord = np.where(faulty, dist / span_s, np.nan)
         chord_var = np.where(faulty, var / span_s ** 2, np.nan)
     return faulty, chord, chord_var, speed
-
-
-# Position-to-state process-noise entries (position row, state column) in _add_process_noise.
-_CROSS_POS = np.array([0, 1, 0, 1, 0, 1, 0, 1])
-_CROSS_COMP = np.array([3, 3, 5, 5, 2, 2, 4, 4])
-
-
-def _add_process_noise(p: np.ndarray, x: np.ndarray, dt: np.ndarray, qa: float, qw: float,
-                       qp: float) -> None:
-    """Add, in place, the process noise over (S,) steps [s] to covariances (6, 6, S) of
-    states (6, S): the jerk chain (PSD ``qa``) along the heading, the yaw-acceleration
-    chain (PSD ``qw``) across it (scaled by speed) and a position random walk (``qp``)."""
-    th, v = x[2], np.abs(x[3])
-    ue, un = np.sin(th), np.cos(th)     # along-track unit vector (east, north)
-    ne, nn = un, -ue                     # d(velocity direction) / d(theta)
-    t1 = dt
-    t2 = t1 * t1
-    t3 = t2 * t1
-    t4 = t3 * t1
-    t5 = t4 * t1
-    app, apv, apa = qa * t5 / 20, qa * t4 / 8, qa * t3 / 6
-    qwv = qw * v
-    cll, clt, clw = qwv * v * t5 / 20, qwv * t4 / 8, qwv * t3 / 6
-    walk = qp * t1
-    p[0, 0] += app * ue * ue + cll * ne * ne + walk
-    p[1, 1] += app * un * un + cll * nn * nn + walk
-    e = app * ue * un + cll * ne * nn
-    p[0, 1] += e
-    p[1, 0] += e
-    cross = np.stack([ue * apv, un * apv, ue * apa, un * apa, ne * clt, nn * clt,
-                      ne * clw, nn * clw])
-    p[_CROSS_POS, _CROSS_COMP] += cross
-    p[_CROSS_COMP, _CROSS_POS] += cross
-    p[3, 3] += qa * t3 / 3
-    e = qa * t2 / 2
-    p[3, 5] += e
-    p[5, 3] += e
-    p[5, 5] += qa * t1
-    p[2, 2] += qw * t3 / 3
-    e = qw * t2 / 2
-    p[2, 4] += e
-    p[4, 2] += e
-    p[4, 4] += qw * t1
 
 
 def _rts(post, keep_p, keep_prior, keep_pp, keep_j, stepped, post_a, keep_pa, keep_ppa,
