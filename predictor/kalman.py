@@ -61,9 +61,9 @@ import math
 
 import numpy as np
 
-from .ctra import jacobian_matrix, predict_mean
+from .ctra import jacobian_matrix
 from .estimator import Estimator
-from .reception import Frames, TIME_EPS_S
+from .reception import Frames
 from .signals import INDEX, SIGNALS
 
 __all__ = ["Kalman", "LSB", "speed_faults", "SPEED_CHECK_WINDOW_S"]
@@ -85,9 +85,7 @@ _INV_SCALE = 1.0 / _CORE_SCALE
 _PRIOR_SD = np.array([10.0, 10.0, math.pi, 15.0, math.radians(20.0), 3.0])
 _AUX = ("steering_wheel_deg", "accel_lat_mps2")
 _AUX_IDX = [INDEX[n] for n in _AUX]
-_HEADING = INDEX["heading_deg"]
 _SPEED = INDEX["speed_mps"]
-_SPEED_CORE = _CORE.index("speed_mps")
 #: Column of the filter's tables holding the filter's own speed where the sender's speed
 #: sensor is faulty (:func:`speed_faults`); NaN elsewhere.
 _KIN = len(SIGNALS)
@@ -136,73 +134,20 @@ class Kalman(Estimator):
         self.pos_sigma_m = pos_sigma_m
 
     def estimate(self, frames: Frames) -> np.ndarray:
+        from .kalman_kernel import fill, wanted    # numba: imported on first use (~0.3 s)
+
         n_senders, n_steps = frames.shape
         n_used = frames.gen_s.shape[1]
         if n_used == 0:
             return np.full((n_senders, n_steps, len(SIGNALS)), np.nan)
-        out = np.empty((n_senders, n_steps, len(SIGNALS)))     # every row written below
-        values = frames.values
-        table = values.reshape(-1, len(SIGNALS)) if values.flags.c_contiguous else None
-        age_all = frames.age_s()
-        need = np.zeros(n_used * n_senders, bool)
-        # Pass 1, in blocks of senders (temporaries in cache). At a frame's own time: its
-        # values as received; every step first gets its newest frame's row (one gather,
-        # in sender order); steps between frames are overwritten in pass 2, steps before
-        # any frame reset. Marks the frames some step needs from the filter: those a gap
-        # follows and those lacking a signal at their own step.
-        width = max(1, _STEP_CHUNK // max(n_steps, 1))
-        blocks = []
-        for lo in range(0, n_senders, width):
-            hi = min(lo + width, n_senders)
-            senders = np.arange(lo, hi)[:, None]
-            last = frames.last[lo:hi]
-            known = (last >= 0).ravel()
-            last = np.maximum(last, 0)
-            age = age_all[lo:hi].ravel()
-            at_frame = known & (np.abs(age) <= TIME_EPS_S)
-            flat = out[lo:hi].reshape(-1, len(SIGNALS))
-            rows = (senders * n_used + last).ravel()             # sender-major (s, k)
-            if table is not None:
-                np.take(table, rows, axis=0, out=flat)
-            else:
-                flat[:] = values[np.repeat(senders.ravel(), n_steps), last.ravel()]
-            if not known.all():
-                flat[~known] = np.nan
-            lacks = np.isnan(flat) & at_frame[:, None]
-            which = np.nonzero(lacks) if lacks.any() else None
-            if which is not None:
-                need[rows[which[0]]] = True
-            between = np.flatnonzero(known & ~at_frame)
-            need[rows[between]] = True
-            blocks.append((flat, which, rows, between, age))
-        post, heard = self._filter(frames, frames.mode == "offline", need)
-        slot = np.cumsum(need) - 1                           # sender-major row -> table row
-        # Pass 2: what a frame lacks from the filter; between frames, the filter's state
-        # predicted to the grid time.
-        for flat, which, rows, between, age in blocks:
-            if which is not None:
-                picked = slot[rows[which[0]]]
-                flat[which] = np.where(heard[picked, which[1]], post[picked, which[1]],
-                                       np.nan)
-            if not between.size:
-                continue
-            picked = slot[rows[between]]
-            block = np.take(post, picked, axis=0)
-            core = block[:, _CORE_IDX]
-            kinematic = block[:, _KIN]
-            faulty = np.isfinite(kinematic)
-            any_faulty = faulty.any()
-            if any_faulty:   # a faulty speed sensor: move by the filter's, report the held
-                reported = core[:, _SPEED_CORE].copy()
-                core[faulty, _SPEED_CORE] = kinematic[faulty]
-            with np.errstate(invalid="ignore"):
-                core = predict_mean(core * _CORE_SCALE, age[between]) * _INV_SCALE
-            if any_faulty:
-                core[faulty, _SPEED_CORE] = reported[faulty]
-            block[:, _CORE_IDX] = core
-            block = block[:, :len(SIGNALS)]
-            block[~np.take(heard, picked, axis=0)] = np.nan
-            flat[between] = block
+        # The frames some step needs from the filter (a gap follows, or a signal is
+        # missing at the frame's own step), the filter at those frames, then every step.
+        need = np.zeros(n_senders * n_used, bool)
+        wanted(frames.grid_s, frames.gen_s, frames.values, frames.last, need)
+        post, heard, slot = self._filter(frames, frames.mode == "offline", need)
+        out = np.empty((n_senders, n_steps, len(SIGNALS)))
+        fill(frames.grid_s, frames.gen_s, frames.values, frames.last, slot, post, heard,
+             _CORE_SCALE, out)
         return out
 
     def _filter(self, frames: Frames, smooth: bool, need: np.ndarray):
@@ -216,7 +161,8 @@ class Kalman(Estimator):
         starts, where a frame's reported speed failed :func:`speed_faults` the held
         reported speed in the speed column and the filter's speed [m/s] in the last
         column (NaN elsewhere), and ``heard`` (bool, len(SIGNALS) columns) whether each
-        signal has been heard by then.
+        signal has been heard by then; and ``slot`` (n_senders * n_used,) int64, each
+        wanted frame's row in them.
         """
         from .kalman_kernel import forward    # numba: imported on first use (~0.3 s)
 
@@ -235,7 +181,7 @@ class Kalman(Estimator):
         if not any_faults:
             chord_v = chord_var = held_v = np.empty((0, 0))
         order = np.flatnonzero(need)
-        slot = np.cumsum(need) - 1
+        slot = np.cumsum(need) - 1                           # sender-major row -> table row
         post_t = np.empty((order.size, n_sig + 1))
         heard_t = np.empty((order.size, n_sig), bool)
         k_s = (n_used, n_senders) if smooth else (0, n_senders)
@@ -264,7 +210,7 @@ class Kalman(Estimator):
                 fs = faults[ss, kk]
                 post_t[:, _KIN] = np.where(fs, post_t[:, _SPEED], np.nan)
                 post_t[:, _SPEED] = np.where(fs, held_v[ss, kk], post_t[:, _SPEED])
-        return post_t, heard_t
+        return post_t, heard_t, slot
 
 def speed_faults(gen_s: np.ndarray, values: np.ndarray, pos_var_m2: np.ndarray,
                  window_s: float = SPEED_CHECK_WINDOW_S):
@@ -292,77 +238,19 @@ def speed_faults(gen_s: np.ndarray, values: np.ndarray, pos_var_m2: np.ndarray,
         [m/s]), the last three (n_senders, n_used) float64 valid where ``faulty`` (NaN
         elsewhere), or all three None when no frame is faulty.
 
-    Senders are checked in blocks of :data:`_FAULT_BLOCK` (independent of each other),
-    so the temporaries stay in cache.
+    Compiled (:func:`predictor.kalman_kernel.speed_check`), one sender at a time.
     """
+    from .kalman_kernel import speed_check    # numba: imported on first use (~0.3 s)
+
+    gen_s = np.ascontiguousarray(gen_s, dtype=np.float64)
     n_senders, n_used = gen_s.shape
     faulty = np.zeros((n_senders, n_used), bool)
-    found = []
-    for lo in range(0, n_senders, _FAULT_BLOCK):
-        hi = min(lo + _FAULT_BLOCK, n_senders)
-        part = _speed_faults_block(gen_s[lo:hi], values[lo:hi], pos_var_m2[lo:hi], window_s)
-        if part is not None:
-            faulty[lo:hi] = part[0]
-            found.append((lo, hi, part))
-    if not found:
-        return faulty, None, None, None
     chord, chord_var, held = (np.full((n_senders, n_used), np.nan) for _ in range(3))
-    for lo, hi, (_, c, cv, h) in found:
-        chord[lo:hi], chord_var[lo:hi], held[lo:hi] = c, cv, h
+    pos_var = np.broadcast_to(np.asarray(pos_var_m2, dtype=np.float64), gen_s.shape)
+    if not speed_check(gen_s, np.asarray(values, dtype=np.float64), pos_var, float(window_s),
+                       SPEED_CHECK_SIGMAS, SPEED_CHECK_REL, faulty, chord, chord_var, held):
+        return faulty, None, None, None
     return faulty, chord, chord_var, held
-
-
-_FAULT_BLOCK = 32
-#: Grid steps the output passes of :meth:`Kalman.estimate` handle at once.
-_STEP_CHUNK = 1 << 15
-
-
-def _speed_faults_block(gen_s, values, pos_var_m2, window_s):
-    """:func:`speed_faults` of a block of senders: None when none is faulty."""
-    n_senders, n_used = gen_s.shape
-    valid = np.isfinite(gen_s)
-    cols = values[:, :, [INDEX["x_m"], INDEX["y_m"], _SPEED]]
-    have = np.isfinite(cols) & valid[:, :, None]
-    if not have[valid].all():
-        at = np.where(have, np.arange(n_used)[None, :, None], -1)
-        at = np.maximum.accumulate(at, axis=1)
-        rows = np.arange(n_senders)[:, None, None]
-        held = cols[rows, np.maximum(at, 0), np.arange(3)]
-        held[at < 0] = np.nan
-        cols = held
-    px, py, speed = cols[:, :, 0], cols[:, :, 1], cols[:, :, 2]
-    if n_used < 2 or not valid.any():
-        return None
-    # j: one searchsorted over every sender's times laid end to end (padding at each
-    # row's end, before the next row).
-    g0 = np.nanmin(gen_s)
-    span = np.nanmax(gen_s) - g0
-    stride = span + 4.0 * window_s + 1.0
-    offset = (np.arange(n_senders) * stride)[:, None]
-    keys = np.where(valid, gen_s - g0, span + 2.0 * window_s) + offset
-    query = np.where(valid, gen_s - g0 - window_s - 1e-9, 0.0) + offset
-    j = np.searchsorted(keys.ravel(), query.ravel()).reshape(n_senders, n_used)
-    j -= np.arange(n_senders)[:, None] * n_used
-    j = np.minimum(j, np.arange(n_used)[None, :])
-    # Distance the reported speeds cover, cumulative along each sender's frames.
-    seg = 0.5 * (speed[:, 1:] + speed[:, :-1]) * np.diff(gen_s, axis=1)
-    cum = np.zeros((n_senders, n_used))
-    np.cumsum(np.nan_to_num(seg), axis=1, out=cum[:, 1:])
-    rows = np.arange(n_senders)[:, None]
-    covered = cum - cum[rows, j]
-    dist = np.hypot(px - px[rows, j], py - py[rows, j])
-    span_s = gen_s - gen_s[rows, j]
-    var = pos_var_m2 + pos_var_m2[rows, j]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        gate = SPEED_CHECK_SIGMAS * np.sqrt(var) + SPEED_CHECK_REL * np.maximum(dist, covered)
-        faulty = (span_s > 0) & (np.abs(dist - covered) > gate)
-        known = np.isfinite(speed) & np.isfinite(speed[rows, j])
-        faulty &= known & np.isfinite(dist)
-        if not faulty.any():
-            return None
-        chord = np.where(faulty, dist / span_s, np.nan)
-        chord_var = np.where(faulty, var / span_s ** 2, np.nan)
-    return faulty, chord, chord_var, speed
 
 
 def _rts(post, keep_p, keep_prior, keep_pp, keep_j, stepped, post_a, keep_pa, keep_ppa,

@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["ctra_step", "forward"]
+__all__ = ["ctra_step", "fill", "forward", "wanted"]
 
 _SMALL = 0.2          # as predictor.ctra._SMALL: |omega T / 2| below which series are used
 _TWO_PI = 2.0 * math.pi
@@ -31,26 +31,23 @@ _CORE_IDX = (0, 1, 3, 2, 5, 6)
 _AUX_IDX = (4, 7)
 _SPEED = 2
 _KIN = 8
+_TIME_EPS_S = 1e-9  # as predictor.reception.TIME_EPS_S: "age 0"
 
 
 @njit(cache=True)
-def ctra_step(th, v, om, a, dt, jac):
-    """One CTRA prediction's pieces (the arithmetic of :func:`predictor.ctra.predict_terms`
-    for one state).
-
-    Args:
-        th, v, om, a: heading [rad], speed [m/s], yaw rate [rad/s], acceleration [m/s^2].
-        dt: the step [s], >= 0.
-        jac: (4, 2) output: ``jac[c, r]`` is d(x, y)[r] / d(theta, v, omega, a)[c].
-
-    Returns:
-        (dx [m], dy [m], t [s]): the position change and the moving time (``dt``, or the
-        braking stop time when the speed would turn negative first).
-    """
+def _moving_time(v, a, dt):
+    """As :func:`predictor.ctra.moving_time` for one state: ``dt`` [s], or the braking
+    stop time when the speed would turn negative first (never below 0)."""
     t = dt
     if v + a * dt < 0.0 and a < 0.0:
         t = min(dt, -v / a)
-    t = max(t, 0.0)
+    return max(t, 0.0)
+
+
+@njit(cache=True)
+def _integrals(th, om, t):
+    """(S0, S1, S2, C0, C1, C2) of :func:`predictor.ctra._integrals` for one state (the
+    same closed forms and series, in the same order of operations)."""
     h = 0.5 * t
     x = om * h
     mid = th + x
@@ -79,6 +76,24 @@ def ctra_step(th, v, om, a, dt, jac):
     hb = 2.0 * h * b1
     s2 = h * hs0 + cm * hb + sm * a2
     c2 = h * hc0 - sm * hb + cm * a2
+    return s0, s1, s2, c0, c1, c2
+
+
+@njit(cache=True)
+def ctra_step(th, v, om, a, dt, jac):
+    """One CTRA prediction's pieces (:func:`predictor.ctra.predict_terms` for one state).
+
+    Args:
+        th, v, om, a: heading [rad], speed [m/s], yaw rate [rad/s], acceleration [m/s^2].
+        dt: the step [s], >= 0.
+        jac: (4, 2) output: ``jac[c, r]`` is d(x, y)[r] / d(theta, v, omega, a)[c].
+
+    Returns:
+        (dx [m], dy [m], t [s]): the position change and the moving time (``dt``, or the
+        braking stop time when the speed would turn negative first).
+    """
+    t = _moving_time(v, a, dt)
+    s0, s1, s2, c0, c1, c2 = _integrals(th, om, t)
     dx = v * s0 + a * s1
     dy = v * c0 + a * c1
     jac[0, 0] = dy
@@ -351,3 +366,161 @@ def forward(gen, vals, pos_var, faults, chord_v, chord_var, held_v, scale, lsb_v
                 for i in range(2):
                     post_a[k, i, s] = xa[i] if started_a[i] else np.nan
                     keep_pa[k, i, s] = pa[i]
+
+
+@njit(cache=True)
+def wanted(grid, gen, vals, last, need):
+    """Mark, in place, the frames some grid step needs from the filter: those a gap
+    follows and those lacking a signal at their own step.
+
+    Args (S senders, n grid steps, K used frames per sender):
+        grid: (S, n) grid times [s]; gen: (S, K) the used frames' gen times [s]; vals:
+            (S, K, 8) their values; last: (S, n) int64 each step's newest frame (-1 none).
+        need: (S * K,) bool, sender-major, set where wanted (left as is elsewhere).
+    """
+    n_senders, n_steps = last.shape
+    n_used = gen.shape[1]
+    for s in range(n_senders):
+        for j in range(n_steps):
+            k = last[s, j]
+            if k < 0:
+                continue
+            at = s * n_used + k
+            if need[at]:
+                continue
+            if abs(grid[s, j] - gen[s, k]) > _TIME_EPS_S:
+                need[at] = True
+                continue
+            for i in range(8):
+                if math.isnan(vals[s, k, i]):
+                    need[at] = True
+                    break
+
+
+@njit(cache=True)
+def fill(grid, gen, vals, last, slot, post_t, heard_t, scale, out):
+    """Every grid step's estimate: at a frame's own time its values as received, what it
+    lacks from the filter; between frames, the filter's state at the newest frame
+    predicted to the grid time; NaN where a signal has not been heard yet.
+
+    Args (S senders, n grid steps, K used frames per sender, N wanted frames):
+        grid, gen, vals, last: as :func:`wanted`; slot: (S * K,) int64, each wanted
+            frame's row in ``post_t`` (N, 9) and ``heard_t`` (N, 8) (:func:`forward`);
+            scale: (6,) signal-to-state units of the CTRA state.
+        out: (S, n, 8) output, in SIGNALS order. Where a frame's speed is faulty the
+            prediction moves by the filter's speed, and the speed is the reported one,
+            held.
+    """
+    n_senders, n_steps = last.shape
+    n_used = gen.shape[1]
+    st = np.empty(6)
+    for s in range(n_senders):
+        for j in range(n_steps):
+            k = last[s, j]
+            if k < 0:
+                for i in range(8):
+                    out[s, j, i] = np.nan
+                continue
+            b = slot[s * n_used + k]
+            age = grid[s, j] - gen[s, k]
+            if abs(age) <= _TIME_EPS_S:
+                for i in range(8):
+                    v = vals[s, k, i]
+                    if math.isnan(v):
+                        v = post_t[b, i] if heard_t[b, i] else np.nan
+                    out[s, j, i] = v
+                continue
+            for i in range(6):
+                st[i] = post_t[b, _CORE_IDX[i]] * scale[i]
+            kin = post_t[b, _KIN]
+            faulty = math.isfinite(kin)
+            if faulty:
+                st[3] = kin * scale[3]
+            t = _moving_time(st[3], st[5], age)
+            s0, s1, _, c0, c1, _ = _integrals(st[2], st[4], t)
+            st[0] = st[0] + st[3] * s0 + st[5] * s1
+            st[1] = st[1] + st[3] * c0 + st[5] * c1
+            st[2] = st[2] + st[4] * t
+            st[3] = st[3] + st[5] * t
+            for i in range(6):
+                out[s, j, _CORE_IDX[i]] = st[i] * (1.0 / scale[i])
+            if faulty:
+                out[s, j, _SPEED] = post_t[b, _SPEED]
+            for i in range(2):
+                out[s, j, _AUX_IDX[i]] = post_t[b, _AUX_IDX[i]]
+            for i in range(8):
+                if not heard_t[b, i]:
+                    out[s, j, i] = np.nan
+
+
+@njit(cache=True)
+def speed_check(gen, vals, pos_var, window_s, sigmas, rel, faulty, chord, chord_var, held):
+    """:func:`predictor.kalman.speed_faults`, one sender at a time (see there).
+
+    Args (S senders, K used frames per sender):
+        gen: (S, K) gen times [s], NaN after each sender's used frames; vals: (S, K, 8)
+            their values; pos_var: (S, K) variance [m^2] of each fix's error; window_s
+            [s], sigmas, rel: the check's window and tolerances.
+        faulty: (S, K) bool output (False where not set); chord [m/s], chord_var
+            [m^2/s^2]: (S, K) outputs set where faulty (left as they are elsewhere);
+            held: (S, K) output, the reported speed held from the latest frame that has
+            one [m/s], over the used frames.
+
+    Returns:
+        Whether any frame is faulty.
+    """
+    n_senders, n_used = gen.shape
+    cum = np.empty(n_used)
+    hx = np.empty(n_used)
+    hy = np.empty(n_used)
+    found = False
+    big = np.finfo(np.float64).max
+    for s in range(n_senders):
+        px = py = pv = np.nan
+        j = 0
+        for k in range(n_used):
+            g = gen[s, k]
+            if not math.isfinite(g):
+                break
+            v = vals[s, k, 0]
+            if math.isfinite(v):
+                px = v
+            v = vals[s, k, 1]
+            if math.isfinite(v):
+                py = v
+            v = vals[s, k, _SPEED]
+            if math.isfinite(v):
+                pv = v
+            hx[k] = px
+            hy[k] = py
+            held[s, k] = pv
+            if k == 0:
+                cum[0] = 0.0
+            else:
+                seg = 0.5 * (pv + held[s, k - 1]) * (g - gen[s, k - 1])
+                if math.isnan(seg):
+                    seg = 0.0
+                elif math.isinf(seg):
+                    seg = big if seg > 0 else -big
+                cum[k] = cum[k - 1] + seg
+            # j: the earliest frame at most window_s older.
+            while gen[s, j] < g - window_s - 1e-9:
+                j += 1
+            span = g - gen[s, j]
+            if not span > 0.0:
+                continue
+            if not (math.isfinite(pv) and math.isfinite(held[s, j])):
+                continue
+            dist = math.hypot(hx[k] - hx[j], hy[k] - hy[j])
+            if not math.isfinite(dist):
+                continue
+            covered = cum[k] - cum[j]
+            var = pos_var[s, k] + pos_var[s, j]
+            most = dist if dist >= covered else covered      # NaN if covered is
+            gate = sigmas * math.sqrt(var) + rel * most
+            if abs(dist - covered) > gate:
+                faulty[s, k] = True
+                chord[s, k] = dist / span
+                chord_var[s, k] = var / span ** 2
+                found = True
+    return found
