@@ -171,19 +171,19 @@ class Kalman(Estimator):
         gen = np.ascontiguousarray(frames.gen_s)                             # (S, K)
         vals = frames.values                                                 # (S, K, 8)
         sigma = frames.pos_sigma_m
-        sigma = np.where(np.isfinite(sigma), sigma, self.pos_sigma_m)
+        fix_var = np.where(np.isfinite(sigma), sigma, self.pos_sigma_m)     # (S, K) [m]
+        np.square(fix_var, out=fix_var)                                      # [m^2]
         lsb_var = np.array([LSB[n] ** 2 / 12.0 for n in _CORE]) * _CORE_SCALE ** 2
-        pos_var = sigma ** 2 + lsb_var[0]                                     # (S, K)
         aux_var = np.array([LSB[n] ** 2 / 12.0 for n in _AUX])
         q_aux = np.array([self.q_steer_dps, self.q_lat_mps3]) ** 2
-        faults, chord_v, chord_var, held_v = speed_faults(frames.gen_s, vals, sigma ** 2)
+        faults, chord_v, chord_var, held_v = speed_faults(gen, vals, fix_var)
         any_faults = chord_v is not None
         if not any_faults:
             chord_v = chord_var = held_v = np.empty((0, 0))
-        order = np.flatnonzero(need)
         slot = np.cumsum(need) - 1                           # sender-major row -> table row
-        post_t = np.empty((order.size, n_sig + 1))
-        heard_t = np.empty((order.size, n_sig), bool)
+        n_need = int(slot[-1]) + 1 if slot.size else 0
+        post_t = np.empty((n_need, n_sig + 1))
+        heard_t = np.empty((n_need, n_sig), bool)
         k_s = (n_used, n_senders) if smooth else (0, n_senders)
         post = np.full((k_s[0], 6, n_senders), np.nan)
         post_a = np.full((k_s[0], 2, n_senders), np.nan)
@@ -195,7 +195,7 @@ class Kalman(Estimator):
         keep_ppa = np.ones((k_s[0], 2, n_senders))
         stepped = np.zeros(k_s, bool)
         stepped_a = np.zeros((k_s[0], 2, n_senders), bool)
-        forward(gen, vals, pos_var, faults, chord_v, chord_var, held_v, _CORE_SCALE, lsb_var,
+        forward(gen, vals, fix_var, faults, chord_v, chord_var, held_v, _CORE_SCALE, lsb_var,
                 _PRIOR_SD ** 2, aux_var, q_aux, self.q_accel_mps3 ** 2,
                 math.radians(self.q_yaw_dps2) ** 2, self.q_pos_mps ** 2, need, slot, post_t,
                 heard_t, smooth, post, post_a, keep_p, keep_prior, keep_pp, keep_j, keep_pa,
@@ -203,7 +203,7 @@ class Kalman(Estimator):
         if smooth:
             post, post_a = _rts(post, keep_p, keep_prior, keep_pp, keep_j, stepped,
                                 post_a, keep_pa, keep_ppa, stepped_a)
-            ss, kk = np.divmod(order, n_used)
+            ss, kk = np.divmod(np.flatnonzero(need), n_used)
             post_t[:, _CORE_IDX] = post[kk, :, ss] * _INV_SCALE
             post_t[:, _AUX_IDX] = post_a[kk, :, ss]
             if any_faults:
@@ -233,23 +233,27 @@ def speed_faults(gen_s: np.ndarray, values: np.ndarray, pos_var_m2: np.ndarray,
         window_s: the check's window [s].
 
     Returns:
-        (faulty (n_senders, n_used) bool, the chord speed D / (t_k - t_j) [m/s], its
-        variance (var_j + var_k) / (t_k - t_j)^2 [m^2/s^2], the reported speed held
-        [m/s]), the last three (n_senders, n_used) float64 valid where ``faulty`` (NaN
-        elsewhere), or all three None when no frame is faulty.
+        (faulty (n_senders, n_used) bool, the chord speed D / (t_k - t_j) [m/s] and its
+        variance (var_j + var_k) / (t_k - t_j)^2 [m^2/s^2] (valid where ``faulty``, NaN
+        elsewhere), the reported speed [m/s] held over the used frames), the last three
+        (n_senders, n_used) float64, or all three None when no frame is faulty.
 
     Compiled (:func:`predictor.kalman_kernel.speed_check`), one sender at a time.
     """
     from .kalman_kernel import speed_check    # numba: imported on first use (~0.3 s)
 
     gen_s = np.ascontiguousarray(gen_s, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
     n_senders, n_used = gen_s.shape
-    faulty = np.zeros((n_senders, n_used), bool)
-    chord, chord_var, held = (np.full((n_senders, n_used), np.nan) for _ in range(3))
     pos_var = np.broadcast_to(np.asarray(pos_var_m2, dtype=np.float64), gen_s.shape)
-    if not speed_check(gen_s, np.asarray(values, dtype=np.float64), pos_var, float(window_s),
-                       SPEED_CHECK_SIGMAS, SPEED_CHECK_REL, faulty, chord, chord_var, held):
+    faulty = np.zeros((n_senders, n_used), bool)
+    args = (gen_s, values, pos_var, float(window_s), SPEED_CHECK_SIGMAS, SPEED_CHECK_REL,
+            faulty)
+    none = np.empty((0, 0))
+    if not speed_check(*args, False, none, none, none):   # the flags only: the usual case
         return faulty, None, None, None
+    chord, chord_var, held = (np.full((n_senders, n_used), np.nan) for _ in range(3))
+    speed_check(*args, True, chord, chord_var, held)
     return faulty, chord, chord_var, held
 
 

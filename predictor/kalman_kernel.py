@@ -108,10 +108,10 @@ def ctra_step(th, v, om, a, dt, jac):
 
 
 @njit(cache=True)
-def _predict_covariance(p, jac, t):
+def _predict_covariance(p, jac, t, rows, cols):
     """P := F P F^T in place for F = I + the sparse CTRA entries (rows 0, 1: ``jac``;
-    F[2, 4] = F[3, 5] = ``t``); the same order of operations as the numpy filter had."""
-    rows = np.empty((2, 6))
+    F[2, 4] = F[3, 5] = ``t``); the same order of operations as the numpy filter had.
+    ``rows`` (2, 6) and ``cols`` (6, 2) are work space."""
     for r in range(2):
         for m in range(6):
             acc = jac[0, r] * p[2, m]
@@ -124,7 +124,6 @@ def _predict_covariance(p, jac, t):
     for m in range(6):
         p[2, m] += t * p[4, m]
         p[3, m] += t * p[5, m]
-    cols = np.empty((6, 2))
     for m in range(6):
         for r in range(2):
             acc = jac[0, r] * p[m, 2]
@@ -191,7 +190,7 @@ def _wrap(angle):
 
 
 @njit(cache=True)
-def forward(gen, vals, pos_var, faults, chord_v, chord_var, held_v, scale, lsb_var, prior_var,
+def forward(gen, vals, fix_var, faults, chord_v, chord_var, held_v, scale, lsb_var, prior_var,
             aux_var, q_aux, qa, qw, qp, need, slot, post_t, heard_t, smooth, post, post_a,
             keep_p, keep_prior, keep_pp, keep_j, keep_pa, keep_ppa, stepped, stepped_a):
     """Run every sender's filters over its used frames, writing the wanted frames' rows.
@@ -199,7 +198,8 @@ def forward(gen, vals, pos_var, faults, chord_v, chord_var, held_v, scale, lsb_v
     Args (S senders, K used frames per sender, N wanted frames):
         gen: (S, K) gen times [s], NaN after each sender's used frames.
         vals: (S, K, 8) the frames' values in SIGNALS order (NaN unavailable).
-        pos_var: (S, K) variance [m^2] of each fix's x and y.
+        fix_var: (S, K) variance [m^2] of each fix's x and y error (its accuracy; the
+            quantisation's, ``lsb_var[0]``, is added).
         faults: (S, K) bool, frames whose speed failed the check (``speed_faults``);
             chord_v [m/s], chord_var [m^2/s^2] and held_v [m/s]: (S, K) where faulty.
         scale: (6,) signal-to-state units; lsb_var, prior_var: (6,) state variances of the
@@ -227,6 +227,8 @@ def forward(gen, vals, pos_var, faults, chord_v, chord_var, held_v, scale, lsb_v
     gain = np.empty(6)
     row_i = np.empty(6)
     jac = np.empty((4, 2))
+    rows = np.empty((2, 6))
+    cols = np.empty((6, 2))
     xa = np.empty(2)
     pa = np.empty(2)
     started_a = np.empty(2, np.bool_)
@@ -261,7 +263,7 @@ def forward(gen, vals, pos_var, faults, chord_v, chord_var, held_v, scale, lsb_v
                 # Predict through the gap since the filter's last frame.
                 dt = g - g_last
                 dx, dy, t = ctra_step(x[2], x[3], x[4], x[5], dt, jac)
-                _predict_covariance(p, jac, t)
+                _predict_covariance(p, jac, t, rows, cols)
                 _add_process_noise(p, x[2], x[3], dt, qa, qw, qp)
                 x[0] += dx
                 x[1] += dy
@@ -279,7 +281,7 @@ def forward(gen, vals, pos_var, faults, chord_v, chord_var, held_v, scale, lsb_v
                     keep_j[k, 9, s] = t
                     stepped[k, s] = True
                 # Update, one measured component at a time.
-                r[0] = r[1] = pos_var[s, k]
+                r[0] = r[1] = fix_var[s, k] + lsb_var[0]
                 for i in range(2, 6):
                     r[i] = lsb_var[i]
                 for i in range(6):
@@ -299,7 +301,7 @@ def forward(gen, vals, pos_var, faults, chord_v, chord_var, held_v, scale, lsb_v
                 x[2] = _wrap(x[2])
             elif have[0] and have[1]:
                 # The filter starts at its first position.
-                r[0] = r[1] = pos_var[s, k]
+                r[0] = r[1] = fix_var[s, k] + lsb_var[0]
                 for i in range(2, 6):
                     r[i] = lsb_var[i]
                 p[:] = 0.0
@@ -454,17 +456,19 @@ def fill(grid, gen, vals, last, slot, post_t, heard_t, scale, out):
 
 
 @njit(cache=True)
-def speed_check(gen, vals, pos_var, window_s, sigmas, rel, faulty, chord, chord_var, held):
+def speed_check(gen, vals, pos_var, window_s, sigmas, rel, faulty, record, chord, chord_var,
+                held):
     """:func:`predictor.kalman.speed_faults`, one sender at a time (see there).
 
     Args (S senders, K used frames per sender):
         gen: (S, K) gen times [s], NaN after each sender's used frames; vals: (S, K, 8)
             their values; pos_var: (S, K) variance [m^2] of each fix's error; window_s
             [s], sigmas, rel: the check's window and tolerances.
-        faulty: (S, K) bool output (False where not set); chord [m/s], chord_var
-            [m^2/s^2]: (S, K) outputs set where faulty (left as they are elsewhere);
-            held: (S, K) output, the reported speed held from the latest frame that has
-            one [m/s], over the used frames.
+        faulty: (S, K) bool output (False where not set).
+        record: whether to write chord [m/s], chord_var [m^2/s^2] ((S, K) outputs, set
+            where faulty, left as they are elsewhere) and held ((S, K) output: the
+            reported speed [m/s] held from the latest frame that has one, over the used
+            frames); unused (any shape) otherwise.
 
     Returns:
         Whether any frame is faulty.
@@ -473,6 +477,7 @@ def speed_check(gen, vals, pos_var, window_s, sigmas, rel, faulty, chord, chord_
     cum = np.empty(n_used)
     hx = np.empty(n_used)
     hy = np.empty(n_used)
+    hv = np.empty(n_used)
     found = False
     big = np.finfo(np.float64).max
     for s in range(n_senders):
@@ -493,11 +498,13 @@ def speed_check(gen, vals, pos_var, window_s, sigmas, rel, faulty, chord, chord_
                 pv = v
             hx[k] = px
             hy[k] = py
-            held[s, k] = pv
+            hv[k] = pv
+            if record:
+                held[s, k] = pv
             if k == 0:
                 cum[0] = 0.0
             else:
-                seg = 0.5 * (pv + held[s, k - 1]) * (g - gen[s, k - 1])
+                seg = 0.5 * (pv + hv[k - 1]) * (g - gen[s, k - 1])
                 if math.isnan(seg):
                     seg = 0.0
                 elif math.isinf(seg):
@@ -509,7 +516,7 @@ def speed_check(gen, vals, pos_var, window_s, sigmas, rel, faulty, chord, chord_
             span = g - gen[s, j]
             if not span > 0.0:
                 continue
-            if not (math.isfinite(pv) and math.isfinite(held[s, j])):
+            if not (math.isfinite(pv) and math.isfinite(hv[j])):
                 continue
             dist = math.hypot(hx[k] - hx[j], hy[k] - hy[j])
             if not math.isfinite(dist):
@@ -520,7 +527,8 @@ def speed_check(gen, vals, pos_var, window_s, sigmas, rel, faulty, chord, chord_
             gate = sigmas * math.sqrt(var) + rel * most
             if abs(dist - covered) > gate:
                 faulty[s, k] = True
-                chord[s, k] = dist / span
-                chord_var[s, k] = var / span ** 2
                 found = True
+                if record:
+                    chord[s, k] = dist / span
+                    chord_var[s, k] = var / span ** 2
     return found
