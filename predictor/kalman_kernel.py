@@ -11,7 +11,8 @@ sparse F P F^T, the exact process noise, sequential scalar updates with heading 
 speed-fault restarts and the two auxiliary random walks.
 
 This module is imported on the filter's first use (numba takes ~0.3 s to import), so
-``import predictor`` does not pay for it.
+``import predictor`` does not pay for it. Division follows IEEE (``error_model="numpy"``:
+inf or NaN, as the numpy code it replaces, rather than Python's ZeroDivisionError).
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ _KIN = 8
 _TIME_EPS_S = 1e-9  # as predictor.reception.TIME_EPS_S: "age 0"
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _moving_time(v, a, dt):
     """As :func:`predictor.ctra.moving_time` for one state: ``dt`` [s], or the braking
     stop time when the speed would turn negative first (never below 0)."""
@@ -44,7 +45,7 @@ def _moving_time(v, a, dt):
     return max(t, 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _integrals(th, om, t):
     """(S0, S1, S2, C0, C1, C2) of :func:`predictor.ctra._integrals` for one state (the
     same closed forms and series, in the same order of operations)."""
@@ -79,7 +80,7 @@ def _integrals(th, om, t):
     return s0, s1, s2, c0, c1, c2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def ctra_step(th, v, om, a, dt, jac):
     """One CTRA prediction's pieces (:func:`predictor.ctra.predict_terms` for one state).
 
@@ -107,7 +108,7 @@ def ctra_step(th, v, om, a, dt, jac):
     return dx, dy, t
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _predict_covariance(p, jac, t, rows, cols):
     """P := F P F^T in place for F = I + the sparse CTRA entries (rows 0, 1: ``jac``;
     F[2, 4] = F[3, 5] = ``t``); the same order of operations as the numpy filter had.
@@ -137,7 +138,7 @@ def _predict_covariance(p, jac, t, rows, cols):
         p[m, 3] += t * p[m, 5]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _add_process_noise(p, th, v, dt, qa, qw, qp):
     """Add, in place, the process noise over a step ``dt`` [s] to a covariance (6, 6) of a
     state with heading ``th`` [rad] and speed ``v`` [m/s]: the jerk chain (PSD ``qa``)
@@ -183,13 +184,13 @@ def _add_process_noise(p, th, v, dt, qa, qw, qp):
     p[4, 4] += qw * t1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _wrap(angle):
     """``angle`` [rad] wrapped to [-pi, pi) (as numpy's ``mod(angle + pi, 2 pi) - pi``)."""
     return (angle + math.pi) % _TWO_PI - math.pi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def forward(gen, vals, fix_var, faults, chord_v, chord_var, held_v, scale, lsb_var, prior_var,
             aux_var, q_aux, qa, qw, qp, need, slot, post_t, heard_t, smooth, post, post_a,
             keep_p, keep_prior, keep_pp, keep_j, keep_pa, keep_ppa, stepped, stepped_a):
@@ -370,7 +371,7 @@ def forward(gen, vals, fix_var, faults, chord_v, chord_var, held_v, scale, lsb_v
                     keep_pa[k, i, s] = pa[i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wanted(grid, gen, vals, last, need):
     """Mark, in place, the frames some grid step needs from the filter: those a gap
     follows and those lacking a signal at their own step.
@@ -399,7 +400,7 @@ def wanted(grid, gen, vals, last, need):
                     break
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fill(grid, gen, vals, last, slot, post_t, heard_t, scale, out):
     """Every grid step's estimate: at a frame's own time its values as received, what it
     lacks from the filter; between frames, the filter's state at the newest frame
@@ -455,7 +456,7 @@ def fill(grid, gen, vals, last, slot, post_t, heard_t, scale, out):
                     out[s, j, i] = np.nan
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def speed_check(gen, vals, pos_var, window_s, sigmas, rel, faulty, record, chord, chord_var,
                 held):
     """:func:`predictor.kalman.speed_faults`, one sender at a time (see there).
