@@ -3,9 +3,10 @@
 1,000 senders x 600 s at 10 Hz (6 million grid samples) heard by one receiver through a
 Gilbert-Elliott channel with 30 % loss (mean burst 3 frames), reconstructed online by each
 estimator. Prints, per estimator, the wall time (the fastest of ``--repeat`` runs; the
-first run of each also pays the page faults of its fresh output arrays), grid samples per
-second and the position error on the lost steps against the truth. Target: >= 1e6 samples/s for
-``kalman`` on one core, more for the others. Usage::
+first run of each also pays the page faults of its fresh output arrays, and for ``kalman``
+the loading of its numba kernels, or their compilation, ~10 s, the first time after a
+change), grid samples per second and the position error on the lost steps against the
+truth. Target: >= 1e6 samples/s for ``kalman`` on one core, more for the others. Usage::
 
     taskset -c 0 python bench/estimators.py [--senders 1000] [--seconds 600]
         [--estimators zoh,linear,kalman] [--drop gilbert-elliott:loss=0.3,burst=3]

@@ -44,15 +44,16 @@ A signal is NaN until first heard; at age 0 (a frame's gen time on the grid poin
 frame's own values are returned as received, so the estimator only fills gaps (a signal
 the frame lacks comes from the filter).
 
-Implementation. Own vectorized numpy rather than filterpy: filterpy (unmaintained) keeps
-one filter object per sender and steps it from Python, so the benchmark's 4.4 million
-frames would each cost a Python-level predict and update with small-matrix calls (an
-estimate of minutes, against the target of seconds). Here the loop runs over frame
-*ranks* (the k-th used frame of every sender at once) in a components-first layout
-(state (6, n_senders), covariance (6, 6, n_senders)), so each of its ~150 array operations
-per rank runs on contiguous rows of n_senders values, and F P F^T uses the Jacobian's
-sparsity; the grid values come from one vectorized CTRA prediction of every grid point
-that falls between frames.
+Implementation. Own code rather than filterpy: filterpy (unmaintained) keeps one filter
+object per sender and steps it from Python, so the benchmark's 4.4 million frames would
+each cost a Python-level predict and update with small-matrix calls (an estimate of
+minutes, against the target of seconds). A filter is a recursion in time, which numpy can
+vectorize only across senders (the earlier implementation: a loop over frame ranks of
+~150 array calls each, 0.76 M grid samples/s). So the recursion is compiled with numba
+(:mod:`predictor.kalman_kernel`): one sender at a time, frame by frame, on scalars, with
+F P F^T through the Jacobian's sparsity; so are the speed check and the grid output (the
+filter's state predicted to every grid point between frames). The Rauch-Tung-Striebel
+pass of offline mode stays numpy (batched 6 x 6 solves per frame rank).
 """
 
 from __future__ import annotations
