@@ -186,8 +186,13 @@ def _add_process_noise(p, th, v, dt, qa, qw, qp):
 
 @njit(cache=True, error_model="numpy")
 def _wrap(angle):
-    """``angle`` [rad] wrapped to [-pi, pi) (as numpy's ``mod(angle + pi, 2 pi) - pi``)."""
-    return (angle + math.pi) % _TWO_PI - math.pi
+    """``angle`` [rad] wrapped to [-pi, pi) (as numpy's ``mod(angle + pi, 2 pi) - pi``,
+    bit for bit: the modulo of a value already in [0, 2 pi) is that value, so the usual
+    case needs no fmod)."""
+    y = angle + math.pi
+    if 0.0 <= y < _TWO_PI:
+        return y - math.pi
+    return y % _TWO_PI - math.pi
 
 
 @njit(cache=True, error_model="numpy")

@@ -156,3 +156,13 @@ def test_speed_check_matches_the_plain_definition(seed, v_true, v_rep, missing):
         [reference_faults(gen, values, var[0]), np.zeros(5, bool)]))
     if chord is not None:
         assert np.isfinite(chord[got]).all() and np.isnan(chord[~got]).all()
+
+
+@settings(max_examples=200, deadline=None)
+@given(angle=st.one_of(st.floats(-40.0, 40.0, **finite),
+                       st.sampled_from([-math.pi, math.pi, 3 * math.pi, -3 * math.pi, 0.0,
+                                        -0.0, 2 * math.pi, math.pi - 1e-16])))
+def test_wrap_is_numpys_modulo_bit_for_bit(angle):
+    want = np.mod(angle + math.pi, 2 * math.pi) - math.pi
+    got = kk._wrap(angle)
+    assert got == want and math.copysign(1.0, got) == math.copysign(1.0, want)
