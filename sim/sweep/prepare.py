@@ -109,7 +109,8 @@ _MODEL_CODE = ("predictor/signals.py", "predictor/windows.py", "predictor/prepro
 #: And what the drop-aware ones' training histories go through besides.
 _DROP_CODE = ("sim/drop_aware.py", "sim/broadcast.py", "sim/reconstruct.py",
               "predictor/estimators.py", "predictor/estimator.py", "predictor/reception.py",
-              "predictor/kalman.py", "predictor/ctra.py", "channel/drops.py",
+              "predictor/kalman.py", "predictor/kalman_kernel.py", "predictor/ctra.py",
+              "channel/drops.py",
               "channel/radio.py", "channel/medium.py")
 
 
