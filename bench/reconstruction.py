@@ -6,13 +6,16 @@ Everything goes through the real stack (:mod:`sim.reconstruct`): BSM bytes, the 
 channel with the drop model, the host's decode, the estimators online. The NYC logs have
 real gaps already: their BSMs are put on the 10 Hz grid (each to its nearest 0.1 s step,
 a shift of under 50 ms; a second frame on one step is dropped), broadcast with further
-drops, and scored only on the steps where a real BSM exists.
+drops, and scored only on the steps where a real BSM exists. The synthetic vehicles send
+their true motion with the ``--sensor`` measurement errors (``sim.sensors``; default
+``typical``: 1 m GNSS wandering over 30 s), scored against the true motion.
 
 Prints the RMSE of each estimator and its ratio to the zero-order hold's, and writes
 ``OUT/report.parquet`` (drop model, rate, data, estimator, signal, rmse, p90_abs, n),
 ``OUT/degradation.png`` and ``OUT/figures_8_10.png``. Usage::
 
-    python bench/reconstruction.py [--scenarios 300] [--seed 1] [--out bench-out/reconstruction]
+    python bench/reconstruction.py [--scenarios 300] [--seed 1] [--sensor typical]
+                                   [--out bench-out/reconstruction]
 """
 
 from __future__ import annotations
@@ -69,6 +72,8 @@ def main(argv=None) -> int:
     parser.add_argument("--scenarios", type=int, default=300,
                         help="synthetic scenarios (half cut-ins)")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--sensor", default="typical",
+                        help="the synthetic senders' measurement errors (sim.sensors spec)")
     parser.add_argument("--out", default="bench-out/reconstruction")
     args = parser.parse_args(argv)
     from sim.loaders import load_nyc
@@ -80,18 +85,19 @@ def main(argv=None) -> int:
     half = args.scenarios // 2
     synthetic = generate_dataset(GeneratorConfig(n_cut_in=half, n_lane_keep=args.scenarios - half),
                                  args.seed)
-    sets = {"synthetic": scenario_frames(synthetic)}
+    sets = {"synthetic": scenario_frames(synthetic, sensor=args.sensor, sensor_seed=args.seed)}
     nyc = shared_dir() / "data" / "nyc_cvp"
     for name in ("nycdot-ima-event.json", "nycdot-fcw-event.json"):
         if (nyc / name).is_file():
             sets.setdefault("nyc", []).extend(scenario_frames(on_grid(load_nyc(nyc / name))))
+    print(f"synthetic senders' sensors: {args.sensor}")
     print("scenarios: " + ", ".join(f"{k} {len(v)}" for k, v in sets.items()) +
           f" ({time.perf_counter() - started:.1f} s to make and encode)")
     rows = []
     for data, frames in sets.items():
         truth = None
         if data == "nyc":  # score only where a real BSM exists: the frames as sent
-            truth = [sf.decoded for sf in frames]
+            truth = [sf.truth for sf in frames]
         for model in ("bernoulli", "gilbert-elliott"):
             for rate in RATES:
                 spec = drop_spec(model, rate)

@@ -1,7 +1,7 @@
 """Benchmark: scenario sources, one line per measurement.
 
 * ``generate``: :func:`sim.synthetic.generate_dataset` for `--n` scenarios of 20 s in the
-  default mix (half cut-ins), noise on; target (issue 3): 1,000 in under 20 s on one core.
+  default mix (half cut-ins), the true motion; target (issue 3): 1,000 in under 20 s on one core.
 * ``write``: :func:`sim.dataset.write_dataset` of that dataset into a temporary folder.
 * ``load NGSIM``: :func:`sim.loaders.load_ngsim` on the whole shared table (target: 5 s);
   ``bench/loading.py`` times every loader.

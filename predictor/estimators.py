@@ -39,7 +39,7 @@ import numpy as np
 from .errors import ConfigError, InputError
 from .estimator import Estimator
 from .kalman import Kalman
-from .reception import Frames, Received, Reconstruction, prepare
+from .reception import TIME_EPS_S, Frames, Received, Reconstruction, prepare
 from .signals import INDEX
 
 __all__ = ["ESTIMATORS", "Estimator", "Linear", "Kalman", "Received", "Reconstruction",
@@ -100,9 +100,13 @@ def _line(anchor, g_anchor, other, g_other, t):
     (n_senders, n_steps, n_signals); heading wraps."""
     out = other - anchor                  # in place from here: one big array
     out[..., _HEADING] = _wrap180(out[..., _HEADING])
+    lead = t - g_anchor
+    # at the anchor's own instant (within TIME_EPS_S, as the causal rule counts it: times
+    # from secMark and from the grid differ by float rounding) exactly the anchor's value
+    lead = np.where(np.abs(lead) <= TIME_EPS_S, 0.0, lead)
     with np.errstate(invalid="ignore", divide="ignore"):
         out /= g_other - g_anchor
-        out *= t - g_anchor
+        out *= lead
     out += anchor
     np.copyto(out, anchor, where=np.isnan(other))
     return out

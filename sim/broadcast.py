@@ -2,8 +2,9 @@
 channel, and what the host received, decoded (the front half of every sweep cell).
 
 :func:`encode_scenario` makes each vehicle's BSM for each 10 Hz step of the scenario, once:
-slot ``k`` carries the truth at ``t_s = k * DT_S`` (the vehicle's state estimate of that
-instant; secMark is that time, msgCnt ``k mod 128``, TemporaryID the vehicle id), encoded
+slot ``k`` carries the vehicle's state at ``t_s = k * DT_S`` as its sensors measure it
+(:mod:`sim.sensors`: the truth itself unless a sensor model is given; secMark is that time,
+msgCnt ``k mod 128``, TemporaryID the vehicle id), encoded
 with the vectorised :func:`j2735.batch.encode_part_i_batch`, and decodes every frame with
 :func:`j2735.decode` (the receiver's view: quantised to the J2735 resolutions, positions
 back to the scenario's local ENU frame with pyproj). The frames do not depend on the
@@ -35,6 +36,7 @@ from predictor.signals import DT_S, INDEX, SIGNALS
 
 from .dataset import Dataset
 from .geodesy import LocalFrame, Origin
+from .sensors import SensorError, SensorNoise, parse_sensor, sensor_rng
 
 __all__ = ["ScenarioFrames", "Receptions", "BroadcastError", "encode_scenario",
            "scenario_frames", "on_air", "broadcast", "receptions"]
@@ -82,6 +84,12 @@ class ScenarioFrames:
         The secMark of each frame [ms] (-1 where nothing is sent).
     truth_xy : (n_veh, n_steps, 2) float64
         True ENU positions [m] (NaN when absent), for position-based drop models.
+    pos_sigma_m : (n_veh, n_steps) float64
+        The position accuracy each frame states [m]; NaN where unavailable.
+    truth : (n_veh, n_steps, len(SIGNALS)) float64
+        What estimates and predictions are scored against: ``decoded`` itself where there
+        is no sensor model (the BSMs say the truth at the J2735 resolution), else the
+        dataset's true values in :data:`SIGNALS` order (heading in [0, 360)).
     epoch_s : float
         Seconds past a whole UTC minute at scenario time 0.
     kind : str, maneuver_id : int or None
@@ -97,6 +105,8 @@ class ScenarioFrames:
     decoded: np.ndarray
     sec_mark_ms: np.ndarray
     truth_xy: np.ndarray
+    pos_sigma_m: np.ndarray
+    truth: np.ndarray
     epoch_s: float = 0.0
     kind: str = "recorded"
     maneuver_id: int | None = None
@@ -169,8 +179,9 @@ class Receptions:
     slot: np.ndarray
 
 
-def encode_scenario(table: pa.Table, scenario: dict[str, Any], *,
-                    epoch_s: float = 0.0) -> ScenarioFrames:
+def encode_scenario(table: pa.Table, scenario: dict[str, Any], *, epoch_s: float = 0.0,
+                    sensor: SensorNoise | str | None = None,
+                    sensor_seed: int = 0) -> ScenarioFrames:
     """Encode and decode one scenario's BSMs.
 
     Parameters
@@ -182,8 +193,18 @@ def encode_scenario(table: pa.Table, scenario: dict[str, Any], *,
         Its row of ``scenarios.parquet`` (origin, host_id).
     epoch_s : float
         Seconds past a whole UTC minute at scenario time 0 (sets secMark).
+    sensor : SensorNoise, spec or None
+        The senders' measurement errors (:mod:`sim.sensors`): each vehicle's BSMs carry its
+        true position, speed and yaw rate plus its own seeded errors, and state the
+        sensor's accuracy. None: the values as they are, accuracy unavailable.
+    sensor_seed : int
+        Seed of the sensor errors (vehicle v's come from it, the scenario id and v).
     """
     sid = scenario["scenario_id"]
+    try:
+        sensor = parse_sensor(sensor)
+    except SensorError as exc:
+        raise BroadcastError(f"scenario {sid}: {exc}") from None
     origin = Origin(scenario["origin_lat_deg"], scenario["origin_lon_deg"],
                     scenario["origin_height_m"])
     cols = {name: table.column(name).to_numpy(zero_copy_only=False) for name in
@@ -199,13 +220,17 @@ def encode_scenario(table: pa.Table, scenario: dict[str, Any], *,
     frame = LocalFrame(origin)
     frames, decoded = [], np.full((len(vids), n_steps, len(SIGNALS)), np.nan)
     marks = np.full((len(vids), n_steps), -1, np.int64)
-    truth = np.full((len(vids), n_steps, 2), np.nan)
+    sigma = np.full((len(vids), n_steps), np.nan)
+    truth = decoded if sensor is None else np.full_like(decoded, np.nan)
     for i, vid in enumerate(vids.tolist()):
         rows = np.flatnonzero(vrow == i)
         k = step[rows]
-        truth[i, k, 0], truth[i, k, 1] = cols["x_m"][rows], cols["y_m"][rows]
         si = {out: np.asarray(cols[name][rows], dtype=np.float64)
               for name, out in _COLUMNS.items()}
+        if sensor is not None:
+            for name in SIGNALS:
+                truth[i, k, INDEX[name]] = cols[name][rows]
+            truth[i, k, INDEX["heading_deg"]] %= 360.0
         for name in ("yaw_rate_dps", "width_m", "length_m"):  # no "unavailable" in J2735
             missing = np.isnan(si[name])
             if name != "yaw_rate_dps":
@@ -216,6 +241,8 @@ def encode_scenario(table: pa.Table, scenario: dict[str, Any], *,
                                      f"yaw_rate_dps is missing (J2735 has no unavailable "
                                      f"yaw rate)")
         si["heading_deg"] = np.mod(si["heading_deg"], 360.0)
+        if sensor is not None:
+            _measure(si, sensor, sensor_rng(sensor_seed, sid, vid), frame)
         mark = np.floor(1000.0 * (epoch_s + k * DT_S) + 1e-6).astype(np.int64) % 60000
         si.update(msg_cnt=k & 127, sec_mark_ms=mark, temporary_id=np.uint32(vid),
                   transmission="forwardGears")
@@ -229,17 +256,32 @@ def encode_scenario(table: pa.Table, scenario: dict[str, Any], *,
         for kk, data in zip(k.tolist(), encoded):
             own[kk] = data
         frames.append(own)
-        _decode_into(encoded, k, decoded[i], marks[i], frame)
+        _decode_into(encoded, k, decoded[i], marks[i], sigma[i], frame)
+    truth_xy = np.full((len(vids), n_steps, 2), np.nan)
+    truth_xy[vrow, step, 0], truth_xy[vrow, step, 1] = cols["x_m"], cols["y_m"]
     host, maneuver = scenario.get("host_id"), scenario.get("maneuver_id")
     return ScenarioFrames(sid, origin, vids, None if host is None else int(host), n_steps,
-                          frames, decoded, marks, truth, float(epoch_s),
+                          frames, decoded, marks, truth_xy, sigma, truth, float(epoch_s),
                           scenario.get("kind", "recorded"),
                           None if maneuver is None else int(maneuver))
 
 
+def _measure(si: dict[str, np.ndarray], sensor: SensorNoise, rng: np.random.Generator,
+             frame: LocalFrame) -> None:
+    """What `sensor` makes of one vehicle's true SI columns, in place (positions moved in
+    the local ENU frame, height kept; the stated accuracy set)."""
+    height = np.where(np.isnan(si["elevation_m"]), frame.origin.height_m, si["elevation_m"])
+    east, north, up = frame.to_enu(si["lat_deg"], si["lon_deg"], height)
+    east, north, si["speed_mps"], si["yaw_rate_dps"] = sensor.measure(
+        east, north, si["speed_mps"], si["yaw_rate_dps"], rng, DT_S)
+    si["lat_deg"], si["lon_deg"], _ = frame.to_wgs84(east, north, up)
+    si["semi_major_m"] = si["semi_minor_m"] = np.full(len(east), sensor.accuracy_m)
+
+
 def _decode_into(encoded: list[bytes], k: np.ndarray, out: np.ndarray, marks: np.ndarray,
-                 frame: LocalFrame) -> None:
-    """Decode ``encoded`` (slots ``k``) into ``out`` (n_steps, len(SIGNALS)) and ``marks``."""
+                 sigma: np.ndarray, frame: LocalFrame) -> None:
+    """Decode ``encoded`` (slots ``k``) into ``out`` (n_steps, len(SIGNALS)), ``marks`` and
+    ``sigma`` (the stated semi-major accuracy [m])."""
     bsms = [j2735.decode(data) for data in encoded]
     lat = np.array([b.lat_deg for b in bsms], dtype=float)
     lon = np.array([b.lon_deg for b in bsms], dtype=float)
@@ -254,13 +296,18 @@ def _decode_into(encoded: list[bytes], k: np.ndarray, out: np.ndarray, marks: np
         out[k, INDEX[name]] = np.array([np.nan if get(b) is None else get(b) for b in bsms],
                                        dtype=float)
     marks[k] = [b.sec_mark_ms for b in bsms]
+    sigma[k] = [np.nan if b.accuracy.semi_major_m is None else b.accuracy.semi_major_m
+                for b in bsms]
 
 
 def scenario_frames(ds: Dataset, *, epoch_s: float = 0.0, scenario_ids=None,
-                    errors: list | None = None) -> list[ScenarioFrames]:
+                    errors: list | None = None, sensor: SensorNoise | str | None = None,
+                    sensor_seed: int = 0) -> list[ScenarioFrames]:
     """:func:`encode_scenario` for every scenario of ``ds`` (or those of ``scenario_ids``),
-    in scenario order. With ``errors`` a list, a scenario that cannot be sent is appended
-    to it as ``(scenario_id, message)`` and skipped; otherwise its error is raised."""
+    in scenario order, with the senders' ``sensor`` errors seeded by ``sensor_seed``. With
+    ``errors`` a list, a scenario that cannot be sent is appended to it as
+    ``(scenario_id, message)`` and skipped; otherwise its error is raised."""
+    sensor = parse_sensor(sensor)
     traj = ds.trajectories
     wanted = None if scenario_ids is None else set(scenario_ids)
     scenarios = [row for row in ds.scenarios.to_pylist()
@@ -270,7 +317,8 @@ def scenario_frames(ds: Dataset, *, epoch_s: float = 0.0, scenario_ids=None,
     for scenario in scenarios:
         rows = traj.take(groups.get(scenario["scenario_id"], np.empty(0, np.int64)))
         try:
-            out.append(encode_scenario(rows, scenario, epoch_s=epoch_s))
+            out.append(encode_scenario(rows, scenario, epoch_s=epoch_s, sensor=sensor,
+                                       sensor_seed=sensor_seed))
         except BroadcastError as exc:
             if errors is None:
                 raise
@@ -363,5 +411,6 @@ def receptions(sf: ScenarioFrames, log: ReceptionLog, receiver: int, *,
     rx_ms = np.floor(1000.0 * (sf.epoch_s + rx_time) + 1e-6).astype(np.int64)
     gen[rows, col] = (rx_ms - np.mod(rx_ms - mark, 60000)) / 1000.0 - sf.epoch_s
     values[rows, col] = sf.decoded[who, slot]
+    sigma[rows, col] = sf.pos_sigma_m[who, slot]
     slots[rows, col] = slot
     return Receptions(senders, gen, arrive, values, sigma, slots)

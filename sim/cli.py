@@ -40,6 +40,21 @@ def _user_errors() -> tuple[type[Exception], ...]:
             PredictorError, BroadcastError, SweepConfigError, SweepError)
 
 
+def _sensor(args):
+    """The ``--sensor`` spec as a :class:`sim.sensors.SensorNoise` (None: no model)."""
+    from sim.sensors import SensorError, parse_sensor
+
+    try:
+        return parse_sensor(args.sensor)
+    except SensorError as exc:
+        raise CLIError(f"--sensor: {exc}") from None
+
+
+SENSOR_HELP = ("the senders' measurement errors: none (the data as they are; default), "
+               "perfect, typical (1 m GNSS with 30 s correlation, 0.05 m/s, 0.2 deg/s) or "
+               "gnss=SIGMA_M,tau=S,speed=SIGMA_MPS,yaw=SIGMA_DPS; seeded by --seed")
+
+
 # --------------------------------------------------------------------------------------
 # Input and output
 # --------------------------------------------------------------------------------------
@@ -308,6 +323,7 @@ def _simulate_dataset(args) -> int:
     from sim.broadcast import BroadcastError, encode_scenario, on_air
 
     drop = parse_drop(args.drop)
+    sensor = _sensor(args)
     ds = _read(args.data)
     scenarios = {row["scenario_id"]: row for row in ds.scenarios.to_pylist()}
     wanted = args.scenario or list(scenarios)
@@ -321,7 +337,8 @@ def _simulate_dataset(args) -> int:
     failed = 0
     for sid in wanted:
         try:
-            sf = encode_scenario(ds.trajectories.filter(pc.equal(ids, sid)), scenarios[sid])
+            sf = encode_scenario(ds.trajectories.filter(pc.equal(ids, sid)), scenarios[sid],
+                                 sensor=sensor, sensor_seed=args.seed)
         except BroadcastError as exc:
             print(json.dumps({"scenario": sid, "error": str(exc)}))
             failed += 1
@@ -395,9 +412,10 @@ def cmd_reconstruct(args) -> int:
         raise CLIError("--estimators must name at least one estimator (zoh, linear, kalman)")
     for spec in estimators:
         parse_estimator(spec)
+    sensor = _sensor(args)
     ds = _read(args.data)
     failed: list[tuple[str, str]] = []
-    frames = scenario_frames(ds, errors=failed)
+    frames = scenario_frames(ds, errors=failed, sensor=sensor, sensor_seed=args.seed)
     for sid, message in failed:
         print(json.dumps({"scenario": sid, "error": message}))
     if not frames:
@@ -406,6 +424,7 @@ def cmd_reconstruct(args) -> int:
     os.makedirs(args.out, exist_ok=True)
     table = result.errors.replace_schema_metadata({"v2vsim.reconstruct": json.dumps({
         "data": os.path.abspath(args.data), "drop": result.drop, "seed": args.seed,
+        "sensor": args.sensor,
         "estimators": estimators, "scenarios": len(frames), "skipped": len(failed)})})
     pq.write_table(table, os.path.join(args.out, "errors.parquet"))
     figure = reconstruct.plot_example(result, os.path.join(args.out, "reconstruction.png"))
@@ -427,7 +446,7 @@ def cmd_train(args) -> int:
     try:
         info = train(args.data, args.out, model=args.model, seed=args.seed,
                      split_seed=args.split_seed, stride_steps=args.stride,
-                     drop_aware=args.drop_aware)
+                     drop_aware=args.drop_aware, sensor=_sensor(args))
     except PredictorError as exc:
         raise CLIError(str(exc)) from None
     w = info["windows"]
@@ -458,6 +477,8 @@ def _add_train(commands, common) -> None:
                     help="also train on the histories the host rebuilds over a lossy channel "
                          "(each scenario through bytes, channel and an estimator, with a drop "
                          "model, rate and estimator drawn per scenario)")
+    tr.add_argument("--sensor", default="none",
+                    help="with --drop-aware: " + SENSOR_HELP)
     tr.set_defaults(func=cmd_train)
 
 
@@ -625,6 +646,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="drop model: none, bernoulli:p=P, gilbert-elliott:loss=L,burst=B, "
                             "distance[:k=v,...], trace:FILE, or A+B (default none)")
     simul.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    simul.add_argument("--sensor", default="none", help="with --data: " + SENSOR_HELP)
     simul.add_argument("--out", required=True, metavar="DIR", help="folder to write")
     simul.add_argument("--pcap", metavar="FILE", help="also write what was sent as pcap")
     simul.add_argument("--pcap-received", metavar="FOLDER",
@@ -659,6 +681,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="comma-separated estimator specs (zoh,linear,kalman; parameters "
                             "as kalman:q_accel=...)")
     recon.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    recon.add_argument("--sensor", default="none", help=SENSOR_HELP + "; the errors are "
+                       "measured against the true motion")
     recon.add_argument("--out", required=True, metavar="DIR", help="folder to write")
     recon.set_defaults(func=cmd_reconstruct)
 

@@ -51,15 +51,17 @@ def draws(scenario_id: str, seed: int) -> tuple[str, str]:
     return _spec(family, burst, float(rate)), ESTIMATORS[rng.integers(len(ESTIMATORS))]
 
 
-def drop_aware_windows(ds: Dataset, scenario_ids, *, seed: int = 0, **window_args) -> Windows:
+def drop_aware_windows(ds: Dataset, scenario_ids, *, seed: int = 0, sensor=None,
+                       sensor_seed: int = 0, **window_args) -> Windows:
     """The windows of ``scenario_ids`` of ``ds`` with reconstructed histories (see the
-    module docstring); ``window_args`` go to :func:`sim.windows.make_windows`."""
+    module docstring), the senders measuring with ``sensor`` (:mod:`sim.sensors`, seeded
+    by ``sensor_seed``); ``window_args`` go to :func:`sim.windows.make_windows`."""
     from .broadcast import broadcast, scenario_frames
     from .reconstruct import host_view, observed_values, reconstruct_all, scenario_key
     from .windows import make_windows, scenario_series
 
     part = ds.select(scenario_ids)
-    frames = scenario_frames(part)
+    frames = scenario_frames(part, sensor=sensor, sensor_seed=sensor_seed)
     series = {s.scenario_id: s for s in scenario_series(part)}
     groups = defaultdict(list)
     for sf in frames:
@@ -70,7 +72,7 @@ def drop_aware_windows(ds: Dataset, scenario_ids, *, seed: int = 0, **window_arg
         for sf in group:
             stream = np.random.SeedSequence(seed, spawn_key=(scenario_key(sf.scenario_id),))
             receptions.append(broadcast(sf, spec, stream)[1])
-        view = host_view(group, receptions, [sf.decoded for sf in group])
+        view = host_view(group, receptions, [sf.truth for sf in group])
         values = reconstruct_all(view, [estimator])[estimator]
         for i, sf in enumerate(group):
             s = series[sf.scenario_id]

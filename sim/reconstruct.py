@@ -83,8 +83,11 @@ def scenario_key(scenario_id: str) -> int:
 
 
 def deadline_s(latency: LatencyModel = LatencyModel(), jitter_s: float = 0.001) -> float:
-    """How long after a slot's content time its frame is surely due [s]."""
-    return DT_S + jitter_s + latency.max_s
+    """How long after a slot's content time its frame is surely due [s]: the channel's
+    clock starts one jitter after the scenario's (:func:`sim.broadcast.on_air`), a radio
+    sends slot k at its phase (< one period) plus a jitter of up to ``jitter_s`` after
+    ``k * DT_S`` on that clock, and the frame takes at most ``latency.max_s`` to arrive."""
+    return DT_S + 2 * jitter_s + latency.max_s
 
 
 def host_view(frames: Sequence[ScenarioFrames], receptions: Sequence[Receptions],
@@ -133,7 +136,7 @@ def receive_all(frames: Sequence[ScenarioFrames], drop: Any, seed: int, *,
         stream = np.random.SeedSequence(seed, spawn_key=(scenario_key(sf.scenario_id),))
         _, rx = broadcast(sf, drop, stream, latency=latency, jitter_s=jitter_s)
         receptions.append(rx)
-    truths = truths if truths is not None else [sf.decoded for sf in frames]
+    truths = truths if truths is not None else [sf.truth for sf in frames]
     return host_view(frames, receptions, truths, latency=latency, jitter_s=jitter_s)
 
 

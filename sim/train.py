@@ -39,19 +39,22 @@ def make_model(name: str, seed: int = 0, **params):
 
 
 def split_windows(data, split_seed: int = 0, stride_steps: int = DEFAULT_STRIDE_STEPS, *,
-                  drop_aware: bool = False, drop_seed: int = 0):
+                  drop_aware: bool = False, drop_seed: int = 0, sensor=None,
+                  sensor_seed: int = 0):
     """(windows, masks) of dataset ``data`` (a folder or a Dataset): all its windows (one
     every ``stride_steps`` samples of a target, plus every step around lane changes) and
     the ``{"train", "val", "test"}`` scenario masks. ``drop_aware``: the train and val
     scenarios' windows appear a second time with the histories the host would have rebuilt
-    over a lossy channel (:mod:`sim.drop_aware`, draws from ``drop_seed``)."""
+    over a lossy channel (:mod:`sim.drop_aware`, draws from ``drop_seed``), from BSMs
+    made with the senders' ``sensor`` errors (:mod:`sim.sensors`, from ``sensor_seed``)."""
     ds = data if isinstance(data, Dataset) else read_dataset(data)
     windows = build_windows(ds, stride_steps=stride_steps)
     masks = split_by_scenario(windows.scenario_id, seed=split_seed)
     if drop_aware:
         from .drop_aware import drop_aware_windows
         fit_ids = set(windows.scenario_id[masks["train"] | masks["val"]].tolist())
-        lossy = drop_aware_windows(ds, fit_ids, seed=drop_seed, stride_steps=stride_steps)
+        lossy = drop_aware_windows(ds, fit_ids, seed=drop_seed, sensor=sensor,
+                                   sensor_seed=sensor_seed, stride_steps=stride_steps)
         windows = Windows.concat([windows, lossy])
         masks = split_by_scenario(windows.scenario_id, seed=split_seed)
     return windows, masks
@@ -59,10 +62,11 @@ def split_windows(data, split_seed: int = 0, stride_steps: int = DEFAULT_STRIDE_
 
 def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0,
           stride_steps: int = DEFAULT_STRIDE_STEPS, drop_aware: bool = False,
-          **params) -> dict:
+          sensor=None, **params) -> dict:
     """Fit ``model`` on the train split of dataset folder ``data``, early-stop on val, save
     it to ``out`` (:func:`predictor.persistence.save_model`). ``drop_aware``: also on
-    histories rebuilt over a lossy channel (:func:`split_windows`). ``stride_steps``: steps
+    histories rebuilt over a lossy channel (:func:`split_windows`; the senders measuring
+    with ``sensor``, seeded by ``seed``). ``stride_steps``: steps
     between training windows of a target (smaller: more, overlapping windows; small
     datasets such as NGSIM gain from 1 or 2). Returns a summary dict (model, windows per
     split, seconds, data_id, per-network training results)."""
@@ -70,7 +74,8 @@ def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0
 
     predictor = make_model(model, seed=seed, **params)
     started = time.perf_counter()
-    windows, masks = split_windows(data, split_seed, stride_steps, drop_aware=drop_aware)
+    windows, masks = split_windows(data, split_seed, stride_steps, drop_aware=drop_aware,
+                                   sensor=sensor, sensor_seed=seed)
     if not masks["train"].any() or not masks["val"].any():
         raise InputError(f"{data}: the split (seed {split_seed}) leaves no training or no "
                          f"validation window ({len(windows)} windows in all); a dataset "
@@ -82,7 +87,7 @@ def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0
     save_model(predictor, out, data_id=data_id, split_seed=split_seed)
     return {"model": model, "out": str(Path(out)), "data_id": data_id,
             "split_seed": split_seed, "seed": seed, "stride_steps": stride_steps,
-            "drop_aware": drop_aware,
+            "drop_aware": drop_aware, "sensor": None if sensor is None else str(sensor),
             "windows": {k: int(v.sum()) for k, v in masks.items()},
             "windows_s": built - started, "fit_s": fitted - built,
             "history": {k: vars(v) for k, v in predictor.history_.items()}}

@@ -136,7 +136,7 @@ def test_scenarios_generate_events_plot(capsys, tmp_path):
                          "--out", str(tmp_path / "png"))
     assert code == 0 and len(lines) == 2
     assert all((tmp_path / "png" / name).stat().st_size > 10_000
-               for name in ("syn1-cut_in-000000.png", "lane_change_profiles.png"))
+               for name in ("syn2-cut_in-000000.png", "lane_change_profiles.png"))
 
 
 def test_scenarios_generate_is_reproducible(capsys, tmp_path):
@@ -202,7 +202,7 @@ def test_channel_simulate_over_a_datasets_scenarios(capsys, tmp_path):
     # a bad record in the second scenario: a latitude no BSM can carry
     import pyarrow as pa
     lat = rows.column("lat_deg").to_pylist()
-    second = rows.column("scenario_id").to_pylist().index("syn1-cut_in-000001")
+    second = rows.column("scenario_id").to_pylist().index("syn2-cut_in-000001")
     lat[second] = 95.0
     ds = type(ds)(rows.set_column(rows.schema.get_field_index("lat_deg"), "lat_deg",
                                   pa.array(lat, pa.float64())), ds.scenarios, ds.meta)
@@ -212,16 +212,16 @@ def test_channel_simulate_over_a_datasets_scenarios(capsys, tmp_path):
                          "--drop", "gilbert-elliott:loss=0.3,burst=3", "--seed", "1",
                          "--out", str(out), "--pcap", "sent.pcap")
     assert code == 1
-    first = out / "syn1-cut_in-000000"
+    first = out / "syn2-cut_in-000000"
     n_tx = json.loads((first / "summary.json").read_text())["overall"]["transmissions"]
     n_vehicles = len(set(rows.filter(pa.compute.equal(
-        rows.column("scenario_id"), "syn1-cut_in-000000")).column("vehicle_id").to_pylist()))
+        rows.column("scenario_id"), "syn2-cut_in-000000")).column("vehicle_id").to_pylist()))
     assert n_tx == 120 * n_vehicles
     assert lines[:2] == [f"wrote {n_tx} transmissions and their receptions to {first}",
                          f"wrote {n_tx} frames to {first / 'sent.pcap'}"]
     error = json.loads(lines[2])
-    assert error["scenario"] == "syn1-cut_in-000001" and "lat" in error["error"]
-    assert not (out / "syn1-cut_in-000001").exists()
+    assert error["scenario"] == "syn2-cut_in-000001" and "lat" in error["error"]
+    assert not (out / "syn2-cut_in-000001").exists()
     code, _, err = run(capsys, "channel", "simulate", "--data", str(tmp_path / "syn"),
                        "--scenario", "nope", "--out", str(out))
     assert code == 2 and "--scenario 'nope' is not in" in err

@@ -140,6 +140,18 @@ def test_no_loss_returns_received_values_exactly(name, mode):
     np.testing.assert_array_equal(out.age_s, 0.0)
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_no_loss_is_exact_when_frame_and_grid_times_differ_by_rounding(name):
+    # secMark-derived content times (k * 100 ms / 1000) against a grid of k * 0.1 s: equal
+    # instants that differ in the last bits (0.30000000000000004 vs 0.3)
+    gen = np.arange(40) * 100 / 1000
+    grid = np.arange(40) * 0.1
+    assert (gen != grid).any()
+    values = quantise(ctra_truth(gen, yaw_dps=4.0, heading_deg=30.0))
+    rec = Received(gen[None], gen[None], values[None])
+    np.testing.assert_array_equal(reconstruct(rec, grid, name).values[0], values)
+
+
 # --------------------------------------------------------------------------- hand cases
 
 

@@ -139,7 +139,7 @@ def test_nyc_pilot_logs_kalman_beats_zoh(data_dir):
     frames = []
     for name in ("nycdot-ima-event.json", "nycdot-fcw-event.json"):
         frames += scenario_frames(on_grid(load_nyc(data_dir / "nyc_cvp" / name)))
-    truth = [sf.decoded for sf in frames]
+    truth = [sf.truth for sf in frames]
     view = rc.receive_all(frames, "bernoulli:p=0.2", 1, truths=truth)
     estimates = rc.reconstruct_all(view, ("zoh", "kalman"))
     rmse = {r["estimator"]: r["rmse"] for r in rc.errors_table(estimates, view.truth).to_pylist()

@@ -8,7 +8,7 @@ import pytest
 
 from sim.events import find_lane_changes
 from sim.realism import METRICS, compare_shapes, lane_change_shapes
-from sim.synthetic import NO_NOISE, default_config, generate_dataset
+from sim.synthetic import default_config, generate_dataset
 
 
 @pytest.fixture(scope="module")
@@ -17,8 +17,8 @@ def us101_shapes(us101):
 
 
 def test_synthetic_lane_changes_fall_inside_what_us101_shows(us101_shapes, capsys):
-    # The true motion (no sensor noise) on straight roads, as US-101 is straight.
-    config = dataclasses.replace(default_config(120), noise=NO_NOISE, curved_fraction=0.0)
+    # The true motion on straight roads, as US-101 is straight.
+    config = dataclasses.replace(default_config(120), curved_fraction=0.0)
     synthetic = generate_dataset(config, seed=3)
     shapes = lane_change_shapes(synthetic, find_lane_changes(synthetic))
     rows, table = compare_shapes(shapes, us101_shapes)

@@ -33,6 +33,20 @@ def _rmse(table, estimator, signal):
     return rows[0]["rmse"]
 
 
+@pytest.mark.parametrize("jitter_s", [0.001, 0.04])
+def test_every_frame_of_an_ideal_channel_arrives_by_its_deadline(frames, jitter_s):
+    # a slot goes out up to one period plus twice the jitter after its content time (the
+    # channel clock starts one jitter late), then takes up to the latency's maximum
+    from channel import LatencyModel
+    from sim.broadcast import broadcast
+
+    late = max(np.nanmax(rx.rx_time_s - rx.gen_time_s) for seed in range(10) for sf in frames
+               for rx in [broadcast(sf, None, seed, jitter_s=jitter_s)[1]])
+    assert late <= reconstruct.deadline_s(jitter_s=jitter_s)
+    if jitter_s == 0.04:  # wide jitter: one jitter less would not be enough
+        assert late > 0.1 + jitter_s + LatencyModel().max_s
+
+
 def test_an_ideal_channel_gives_every_estimator_the_sent_values(frames):
     result = reconstruct.run(frames, "none", 1)
     assert set(result.errors.column("estimator").to_pylist()) == {"zoh", "linear", "kalman"}

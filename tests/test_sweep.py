@@ -54,6 +54,7 @@ def test_the_default_sweep_is_the_issues_grid():
     ("seeds = 3", "seeds = 3: must be a list"),
     ("n_scenarios = 'many'", "n_scenarios = 'many': must be an integer >= 10"),
     ("[channel]\nx = 1", "unknown key 'channel'"),
+    ("sensor = 'gnss=-2'", "sensor = 'gnss=-2': gnss_sigma_m must be a number in [0, 50]"),
     ("drop_rates = [0.1", "not TOML"),
 ])
 def test_bad_configs_fail_with_one_line_naming_the_key(tmp_path, capsys, text, message):
@@ -71,7 +72,7 @@ def test_bad_configs_fail_with_one_line_naming_the_key(tmp_path, capsys, text, m
 def test_the_example_config_is_valid():
     c = load_config(ROOT / "examples" / "sweep.toml")
     assert c.drop_model_params()[1] == ("gilbert-elliott", 5.0)
-    assert c.predictors == ("paper", "kinematic", "ctra")
+    assert c.predictors == ("paper", "kinematic", "ctra") and c.sensor == "typical"
 
 
 # ----------------------------------------------------------------------------- the cells

@@ -1,8 +1,8 @@
-"""The synthetic scenario generator: physics of the signals, scenario structure, noise,
+"""The synthetic scenario generator: physics of the signals, scenario structure,
 determinism and settings.
 
-Physics checks run on noise-free data (NO_NOISE), where the signals must agree with each
-other to integration accuracy; the noise is checked on its own, as statistics.
+The generator writes the true motion (sensor errors are the sender's, tests/test_sensors.py),
+so the signals must agree with each other to integration accuracy.
 """
 
 from __future__ import annotations
@@ -17,11 +17,10 @@ import pytest
 import sim.synthetic
 from sim.dataset import PHASES, SCENARIO_KINDS, read_dataset, write_dataset
 from sim.geodesy import ANN_ARBOR, LocalFrame, to_host_frame
-from sim.synthetic import (GENERATOR_VERSION, NO_NOISE, GeneratorConfig, NoiseConfig,
-                           SyntheticConfigError, default_config, generate_dataset)
+from sim.synthetic import (GENERATOR_VERSION, GeneratorConfig, SyntheticConfigError,
+                           default_config, generate_dataset)
 from sim.synthetic import generate as generate_module
 from sim.synthetic.dynamics import simulate
-from sim.synthetic.noise import gauss_markov
 from sim.synthetic.plans import HOST_START_M, MAX_VEHICLES, ScenarioPlan
 from sim.synthetic.road import (GRID_STEP_M, LANE_WIDTH_M, LOOKAHEAD_M, Road, RoadGrid,
                                 sample_road)
@@ -69,7 +68,7 @@ class Series:
 
 @pytest.fixture(scope="module")
 def clean():
-    return generate_dataset(GeneratorConfig(**MIX, noise=NO_NOISE, curved_fraction=0.7), 3)
+    return generate_dataset(GeneratorConfig(**MIX, curved_fraction=0.7), 3)
 
 
 @pytest.fixture(scope="module")
@@ -304,8 +303,7 @@ def test_distractors(clean, series):
 
 
 def test_steering_on_a_curve_looks_like_a_lane_change():
-    ds = generate_dataset(GeneratorConfig(n_lane_keep=4, n_cut_in=4, curved_fraction=1.0,
-                                          noise=NO_NOISE), 8)
+    ds = generate_dataset(GeneratorConfig(n_lane_keep=4, n_cut_in=4, curved_fraction=1.0), 8)
     s = Series(ds)
     keeping = s.kind == "lane_keep"
     changing = np.array([p["lane_change"] is not None for p in s.params])
@@ -313,44 +311,6 @@ def test_steering_on_a_curve_looks_like_a_lane_change():
     peak_change = np.abs(s["yaw_rate_dps"][changing]).max(axis=1)
     assert np.median(peak_keep) > 0.5 * np.median(peak_change)
     assert all((s["lane"][i] == s["lane"][i, 0]).all() for i in np.nonzero(keeping)[0])
-
-
-# --------------------------------------------------------------------------------------
-# Noise
-# --------------------------------------------------------------------------------------
-
-def test_gauss_markov_statistics():
-    draws = np.random.default_rng(0).standard_normal((4000, 200))
-    error = gauss_markov(draws, sigma=1.5, tau_s=30.0, dt_s=0.1)
-    assert error.std() == pytest.approx(1.5, rel=0.05)
-    assert error[:, 0].std() == pytest.approx(1.5, rel=0.05)  # stationary from the start
-    phi = math.exp(-0.1 / 30.0)
-    step = np.diff(error, axis=1)
-    assert step.std() == pytest.approx(1.5 * math.sqrt(2 * (1 - phi)), rel=0.05)
-    lag = 50  # 5 s
-    corr = np.mean(error[:, lag:] * error[:, :-lag]) / np.mean(error * error)
-    assert corr == pytest.approx(math.exp(-5 / 30), abs=0.03)
-
-
-def test_noise_moves_only_the_noisy_signals(clean, series):
-    noise = NoiseConfig(gnss_sigma_m=1.0, gnss_tau_s=30.0, speed_sigma_mps=0.1,
-                        yaw_rate_sigma_dps=0.3)
-    noisy = Series(generate_dataset(GeneratorConfig(**MIX, noise=noise, curved_fraction=0.7),
-                                    3))
-    for name in ("heading_deg", "steering_wheel_deg", "accel_lon_mps2", "accel_lat_mps2",
-                 "lane", "t_s", "phase"):
-        assert np.array_equal(noisy[name], series[name]), name
-    for name in ("x_m", "y_m"):
-        error = noisy[name] - series[name]
-        assert error.std() == pytest.approx(1.0, rel=0.25)
-        assert np.diff(error, axis=1).std() == pytest.approx(
-            math.sqrt(2 * (1 - math.exp(-0.1 / 30))), rel=0.1)  # slow: correlated
-    assert (noisy["speed_mps"] - series["speed_mps"]).std() == pytest.approx(0.1, rel=0.05)
-    assert (noisy["yaw_rate_dps"] - series["yaw_rate_dps"]).std() == pytest.approx(0.3,
-                                                                                   rel=0.05)
-    east, north, _ = LocalFrame(ANN_ARBOR).to_enu(noisy["lat_deg"], noisy["lon_deg"],
-                                                  noisy["elev_m"])
-    assert np.abs(east - noisy["x_m"]).max() < 1e-6
 
 
 # --------------------------------------------------------------------------------------
@@ -437,22 +397,10 @@ def test_default_sets_nest():
     (dict(curved_fraction=1.5), "curved_fraction must be a number in [0, 1], got 1.5"),
     (dict(sim_hz=20), "sim_hz must be an integer in [50, 1000], got 20"),
     (dict(sim_hz=55), "sim_hz must be a multiple of 10, got 55"),
-    (dict(noise=0.5), "noise must be a NoiseConfig, got 0.5"),
 ])
 def test_config_errors_name_the_parameter_range_and_value(settings, message):
     with pytest.raises(SyntheticConfigError, match=re.escape(message)):
         GeneratorConfig(**{"n_cut_in": 1, **settings})
-
-
-@pytest.mark.parametrize("settings, message", [
-    (dict(gnss_sigma_m=-1.0), "gnss_sigma_m must be a number in [0, 50], got -1.0"),
-    (dict(gnss_tau_s=0.0), "gnss_tau_s must be a number in [0.1, 3600], got 0.0"),
-    (dict(yaw_rate_sigma_dps=math.nan), "yaw_rate_sigma_dps must be a number in [0, 10], "
-                                        "got nan"),
-])
-def test_noise_errors(settings, message):
-    with pytest.raises(SyntheticConfigError, match=re.escape(message)):
-        NoiseConfig(**settings)
 
 
 @pytest.mark.parametrize("seed", [-1, 1.5, True])
@@ -470,7 +418,7 @@ def test_default_config_validates_n():
 def test_exports():
     for name in sim.synthetic.__all__:
         assert hasattr(sim.synthetic, name), name
-    modules = {"config", "dynamics", "generate", "noise", "plans", "road", "signals",
+    modules = {"config", "dynamics", "generate", "plans", "road", "signals",
                "vehicles"}
     public = {name for name in vars(sim.synthetic) if not name.startswith("_")}
     assert public - modules == set(sim.synthetic.__all__)

@@ -116,7 +116,7 @@ def _compute(ctx: Context, unit: Unit) -> tuple[pa.Table, dict[str, float]]:
         _, rx = broadcast(sf, unit.spec, stream)
         times["channel"] += time.perf_counter() - t0
         receptions.append(rx)
-    view = host_view(ctx.frames, receptions, [sf.decoded for sf in ctx.frames])
+    view = host_view(ctx.frames, receptions, [sf.truth for sf in ctx.frames])
     # the host's receive: decode lookups and stacking
     times["decode"] = time.perf_counter() - clock - times["channel"]
     clock = time.perf_counter()

@@ -59,6 +59,10 @@ class SweepConfig:
     """Estimator specs (``predictor.estimators``; parameters as ``kalman:q_accel_mps3=3``)."""
     predictors: tuple[str, ...] = ("paper", "gru", "kinematic", "ctra")
     """From :data:`PREDICTORS`."""
+    sensor: str = "none"
+    """The senders' measurement errors (``sim.sensors`` spec: ``none``, ``perfect``,
+    ``typical`` or ``gnss=1.0,tau=30,speed=0.05,yaw=0.2``), seeded by ``data_seed``; the
+    predictions are scored against the true motion either way."""
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     """Channel seeds: every cell runs once per seed (the same seeds for every cell)."""
     max_epochs: int | None = None
@@ -155,6 +159,13 @@ def _check(c: SweepConfig) -> None:
             parse_estimator(spec)
         except ConfigError as exc:
             fail("estimators", spec, str(exc))
+    from sim.sensors import SensorError, parse_sensor
+    if not isinstance(c.sensor, str):
+        fail("sensor", c.sensor, "must be a sensor spec string")
+    try:
+        parse_sensor(c.sensor)
+    except SensorError as exc:
+        fail("sensor", c.sensor, str(exc))
     if not c.predictors:
         fail("predictors", [], f"must list at least one of {', '.join(PREDICTORS)}")
     for name in c.predictors:

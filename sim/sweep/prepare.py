@@ -110,7 +110,7 @@ _MODEL_CODE = ("predictor/signals.py", "predictor/windows.py", "predictor/prepro
 _DROP_CODE = ("sim/drop_aware.py", "sim/broadcast.py", "sim/reconstruct.py",
               "predictor/estimators.py", "predictor/estimator.py", "predictor/reception.py",
               "predictor/kalman.py", "predictor/ctra.py", "channel/drops.py",
-              "channel/radio.py", "channel/medium.py")
+              "channel/radio.py", "channel/medium.py", "sim/sensors.py")
 
 
 def _code_hash(drop_aware: bool = False) -> str:
@@ -151,6 +151,7 @@ def prepare(config: SweepConfig, *, log: Callable[[str], None] = print) -> Prepa
                 "name": name, "data_id": data_id, "split_seed": config.split_seed,
                 "max_epochs": config.max_epochs,
                 "code": _code_hash(name.endswith("-drop")),
+                **({"sensor": config.sensor} if name.endswith("-drop") else {}),
                 "version": MODEL_CACHE_VERSION}, sort_keys=True).encode()).hexdigest()[:16]
             path = _cache(config) / "models" / f"{name}-{key}"
             model_ids[name] = key
@@ -176,7 +177,8 @@ def prepare(config: SweepConfig, *, log: Callable[[str], None] = print) -> Prepa
 def _training_windows(ds, config: SweepConfig, drop_aware: bool):
     from sim.train import split_windows
 
-    return split_windows(ds, config.split_seed, drop_aware=drop_aware)
+    return split_windows(ds, config.split_seed, drop_aware=drop_aware, sensor=config.sensor,
+                         sensor_seed=config.data_seed)
 
 
 def _train(name: str, windows, split, config: SweepConfig, path: Path, data_id: str) -> None:
@@ -238,7 +240,7 @@ def _build(prepared: Prepared) -> Context:
     ds = read_dataset(prepared.dataset)
     test = ds.select(prepared.test_ids)
     started = time.perf_counter()
-    frames = scenario_frames(test)
+    frames = scenario_frames(test, sensor=config.sensor, sensor_seed=config.data_seed)
     encode_s = time.perf_counter() - started
     series = scenario_series(test)
     by_id = {s.scenario_id: s for s in series}

@@ -1,18 +1,17 @@
-"""Generator settings: how many scenarios of each kind, road, speeds and sensor noise.
+"""Generator settings: how many scenarios of each kind, their length, road and speeds.
 
-Both dataclasses are frozen and validate themselves on construction; a bad value raises
+The settings are frozen and validate themselves on construction; a bad value raises
 :class:`SyntheticConfigError` naming the parameter, the allowed range and the value given.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from sim.geodesy import ANN_ARBOR, Origin
 
-__all__ = ["DEFAULT_N", "KINDS", "NO_NOISE", "GeneratorConfig", "NoiseConfig",
-           "SyntheticConfigError", "default_config"]
+__all__ = ["DEFAULT_N", "KINDS", "GeneratorConfig", "SyntheticConfigError", "default_config"]
 
 KINDS = ("cut_in", "lane_keep", "lane_change_away", "following")
 """The scenario kinds the generator makes, in the order a dataset lists them."""
@@ -51,35 +50,6 @@ def _check_range(name: str, value, low: float, high: float) -> None:
 
 
 @dataclass(frozen=True)
-class NoiseConfig:
-    """Sensor noise added to every vehicle's signals (zeros give the true motion).
-
-    Position: a first-order Gauss-Markov error per axis (east, north), stationary from the
-    first sample, moving ``x_m``/``y_m`` and with them ``lat_deg``/``lon_deg``. Speed and yaw
-    rate: white Gaussian noise per sample. Lane, phase and the other signals stay true.
-    """
-
-    gnss_sigma_m: float = 1.0
-    """Standard deviation of the GNSS position error, per axis [m]."""
-    gnss_tau_s: float = 30.0
-    """Correlation time of the GNSS position error [s]."""
-    speed_sigma_mps: float = 0.05
-    """Standard deviation of the speed noise [m/s]."""
-    yaw_rate_sigma_dps: float = 0.2
-    """Standard deviation of the yaw-rate noise [deg/s]."""
-
-    def __post_init__(self) -> None:
-        _check_real("gnss_sigma_m", self.gnss_sigma_m, 0.0, 50.0)
-        _check_real("gnss_tau_s", self.gnss_tau_s, 0.1, 3600.0)
-        _check_real("speed_sigma_mps", self.speed_sigma_mps, 0.0, 5.0)
-        _check_real("yaw_rate_sigma_dps", self.yaw_rate_sigma_dps, 0.0, 10.0)
-
-
-NO_NOISE = NoiseConfig(gnss_sigma_m=0.0, speed_sigma_mps=0.0, yaw_rate_sigma_dps=0.0)
-"""Noise settings that leave every signal exactly as the vehicle moved."""
-
-
-@dataclass(frozen=True)
 class GeneratorConfig:
     """What :func:`sim.synthetic.generate_dataset` makes.
 
@@ -109,8 +79,6 @@ class GeneratorConfig:
     """Share of scenarios whose road has curves (the others are straight)."""
     sim_hz: int = 50
     """Integration rate of the vehicle dynamics [Hz], a multiple of the 10 Hz sample rate."""
-    noise: NoiseConfig = field(default_factory=NoiseConfig)
-    """Sensor noise; :data:`NO_NOISE` for the true motion."""
     origin: Origin = ANN_ARBOR
     """Geodetic origin of every scenario's local ENU frame."""
 
@@ -131,8 +99,6 @@ class GeneratorConfig:
         _check_int("sim_hz", self.sim_hz, 50, 1000)
         if self.sim_hz % 10:
             raise SyntheticConfigError(f"sim_hz must be a multiple of 10, got {self.sim_hz}")
-        if not isinstance(self.noise, NoiseConfig):
-            raise SyntheticConfigError(f"noise must be a NoiseConfig, got {self.noise!r}")
         if not isinstance(self.origin, Origin):
             raise SyntheticConfigError(f"origin must be a sim.geodesy.Origin, "
                                        f"got {self.origin!r}")
@@ -157,7 +123,7 @@ def default_config(n: int = DEFAULT_N, **settings) -> GeneratorConfig:
     split 40/30/30 between lane keeping, lane changes away and following.
 
     Every count grows with `n`, so the set for `n` is part of the set for any larger `n`.
-    `settings` are passed on to :class:`GeneratorConfig` (duration_s, noise, ...).
+    `settings` are passed on to :class:`GeneratorConfig` (duration_s, n_lanes, ...).
     """
     _check_int("n", n, 1, 10_000_000)
     cut_in = (n + 1) // 2

@@ -1,8 +1,9 @@
 """generate_dataset: seeded scenario streams, batched simulation, and the dataset tables.
 
 Scenario ``j`` of kind ``K`` draws everything from its own generators, made from
-``numpy.random.SeedSequence(seed, spawn_key=(key of K, j))`` (one child for the plan, one
-for the noise), so it is the same whatever else the dataset holds. Scenarios are simulated
+``numpy.random.SeedSequence(seed, spawn_key=(key of K, j))``, so it is the same whatever
+else the dataset holds. The signals are the true motion: measurement errors are the
+sender's (:mod:`sim.sensors`), added when it makes its BSMs. Scenarios are simulated
 in batches of :data:`BATCH` with element-wise numpy only, so batching does not change them.
 """
 
@@ -19,14 +20,13 @@ from sim.geodesy import LocalFrame
 
 from .config import GeneratorConfig, SyntheticConfigError
 from .dynamics import simulate
-from .noise import add_noise, draw_noise
 from .plans import HOST_START_M, PLANNERS, ScenarioPlan, vehicle_table
 from .road import RoadGrid
 from .signals import PHASE_NONE, bsm_signals, phase_codes
 
-__all__ = ["GENERATOR_VERSION", "generate_dataset", "scenario_id", "scenario_rngs"]
+__all__ = ["GENERATOR_VERSION", "generate_dataset", "scenario_id", "scenario_rng"]
 
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"
 """Bumped whenever the same seed and settings would give different scenarios."""
 SOURCE = "synthetic"
 BATCH = 256
@@ -36,15 +36,15 @@ _KIND_KEYS = {"cut_in": 0, "lane_keep": 1, "lane_change_away": 2, "following": 3
 
 
 def scenario_id(kind: str, index: int) -> str:
-    """Id of scenario `index` of `kind`, e.g. ``syn1-cut_in-000042``."""
+    """Id of scenario `index` of `kind`, e.g. ``syn2-cut_in-000042``."""
     return f"syn{GENERATOR_VERSION}-{kind}-{index:06d}"
 
 
-def scenario_rngs(seed: int, kind: str, index: int) -> tuple[np.random.Generator,
-                                                             np.random.Generator]:
-    """(plan generator, noise generator) of scenario `index` of `kind`."""
-    plan, noise = np.random.SeedSequence(seed, spawn_key=(_KIND_KEYS[kind], index)).spawn(2)
-    return tuple(np.random.Generator(np.random.PCG64(child)) for child in (plan, noise))
+def scenario_rng(seed: int, kind: str, index: int) -> np.random.Generator:
+    """The plan generator of scenario `index` of `kind` (the first child of its seed
+    sequence: version 1 took a second one for sensor noise)."""
+    plan, = np.random.SeedSequence(seed, spawn_key=(_KIND_KEYS[kind], index)).spawn(1)
+    return np.random.Generator(np.random.PCG64(plan))
 
 
 def generate_dataset(config: GeneratorConfig, seed: int) -> Dataset:
@@ -80,14 +80,8 @@ def generate_dataset(config: GeneratorConfig, seed: int) -> Dataset:
 
 
 def _plan_batch(batch, config: GeneratorConfig, seed: int):
-    """(plans, noise draws) of (kind, index) slots, each from its own generators."""
-    plans, draws = [], []
-    for kind, j in batch:
-        plan_rng, noise_rng = scenario_rngs(seed, kind, j)
-        plan = PLANNERS[kind](plan_rng, config)
-        plans.append(plan)
-        draws.append(draw_noise(noise_rng, len(plan.vehicles), config.n_samples))
-    return plans, np.concatenate(draws)
+    """Plans of (kind, index) slots, each from its own generator."""
+    return [PLANNERS[kind](scenario_rng(seed, kind, j), config) for kind, j in batch]
 
 
 def _phases(plans: list[ScenarioPlan], transition_s: np.ndarray, t_s: np.ndarray):
@@ -104,7 +98,7 @@ def _phases(plans: list[ScenarioPlan], transition_s: np.ndarray, t_s: np.ndarray
 def _run_batch(batch, config: GeneratorConfig, seed: int, frame: LocalFrame, first: int):
     """Trajectory columns (numpy; codes for the strings) and scenario rows of one batch
     of (kind, index) slots; `first` is the position of the batch's first scenario."""
-    plans, draws = _plan_batch(batch, config, seed)
+    plans = _plan_batch(batch, config, seed)
     grid = RoadGrid([plan.road for plan in plans], HOST_START_M)
     motion = simulate(plans, grid, config.n_samples, config.sim_hz)
     wheelbase = vehicle_table(plans, lambda v: v.body.wheelbase_m, 2.8)
@@ -116,7 +110,6 @@ def _run_batch(batch, config: GeneratorConfig, seed: int, frame: LocalFrame, fir
 
     active = vehicle_table(plans, lambda v: 1.0, 0.0) > 0  # (n_scenarios, MAX_VEHICLES)
     out = {name: np.moveaxis(value, 0, -1)[active] for name, value in signals.items()}
-    add_noise(out, draws, config.noise, dt_s=0.1)
     n_vehicles, n_samples = out["x_m"].shape
     scenario, vehicle = np.nonzero(active)
     lat, lon, height = frame.to_wgs84(out["x_m"], out["y_m"], 0.0)

@@ -1,0 +1,99 @@
+"""Benchmark: the learned predictors against the kinematic ones on held-out synthetic
+cut-ins over an ideal channel (issue 6's first target).
+
+The sweep's own pipeline (``sim.sweep``, the default configuration but for a 0 % drop rate,
+one seed and every baseline): the default synthetic set (seed 1), split 70/15/15 by
+scenario, ``paper`` and ``gru`` trained on the train split (or taken from the sweep's
+model cache, which ``v2v sweep`` shares), the test split's cut-ins sent as real BSMs over
+the SimPy channel without loss, decoded at the host, and every predictor run on the cutting-in
+vehicle's windows (stride 5 steps) in the host frame. Prints, per step, the P90 of the
+absolute longitudinal and lateral error of every model with scenario-bootstrap 95 %
+intervals, then the targets:
+
+* ``paper`` beats ``kinematic`` (the paper's equation (1)) at every step, both axes;
+* the best learned model's lateral P90 at 1 s is at most 0.7x the best kinematic
+  baseline's (kinematic, cv, ca, ctrv, ctra).
+
+``--sensor`` sends the BSMs with the senders' measurement errors (``sim.sensors``); the
+errors are always against the true motion. Usage::
+
+    python bench/synthetic_targets.py [--cache ~/.cache/v2vsim] [--sensor none]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import shared  # noqa: I001 - puts the repository on sys.path
+
+ROOT = shared.ROOT
+
+import numpy as np  # noqa: E402
+
+from predictor import score  # noqa: E402
+from predictor.kinematic import BASELINES  # noqa: E402
+
+LEARNED = ("paper", "gru")
+KINEMATIC = tuple(m.name for m in BASELINES)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--cache", default="~/.cache/v2vsim", help="data and model cache")
+    parser.add_argument("--sensor", default="none", help="sim.sensors spec (none)")
+    parser.add_argument("--n-boot", type=int, default=200)
+    args = parser.parse_args()
+
+    from sim.broadcast import broadcast
+    from sim.reconstruct import host_view, reconstruct_all, scenario_key
+    from sim.sweep import load_config
+    from sim.sweep.cells import _windows
+    from sim.sweep.prepare import context, prepare
+
+    config = load_config(None, drop_rates=[0.0], seeds=[0], estimators=["zoh"],
+                         predictors=list(LEARNED + KINEMATIC), sensor=args.sensor,
+                         cache=args.cache)
+    started = time.perf_counter()
+    prepared = prepare(config)
+    print(f"prepared in {time.perf_counter() - started:.0f} s (training: "
+          f"{prepared.train_seconds or 'cached'})")
+    ctx = context(prepared)
+    receptions = [broadcast(sf, None, np.random.SeedSequence(
+        0, spawn_key=(scenario_key(sf.scenario_id),)))[1] for sf in ctx.frames]
+    view = host_view(ctx.frames, receptions, [sf.truth for sf in ctx.frames])
+    windows = _windows(ctx, view, reconstruct_all(view, ["zoh"])["zoh"])
+    preds = {name: p.predict(windows) for name, p in ctx.predictors.items()}
+    table = score(preds, windows, n_boot=args.n_boot, seed=0).to_pylist()
+    rows = {(r["model"], r["axis"], r["step"]): r for r in table}
+    print(f"{len(windows)} windows of {len(np.unique(windows.scenario_id))} held-out cut-in "
+          f"scenarios, ideal channel, sensor {args.sensor}; P90 |error| [m] per step")
+    for axis in ("longitudinal", "lateral"):
+        print(f"  {axis}:")
+        print("    step " + "".join(f"{m:>9s}" for m in preds))
+        for step in range(1, 11):
+            print(f"    {step:4d} " + "".join(f"{rows[(m, axis, step)]['p90_abs_m']:9.3f}"
+                                          for m in preds))
+    at_1s = {(m, axis): rows[(m, axis, 10)] for m in preds for axis in ("longitudinal",
+                                                                       "lateral")}
+    print("  at 1 s with 95 % intervals:")
+    for (m, axis), r in at_1s.items():
+        print(f"    {m:10s} {axis:12s} {r['p90_abs_m']:.3f} [{r['p90_lo_m']:.3f}, "
+              f"{r['p90_hi_m']:.3f}]")
+    beats = {axis: [rows[("paper", axis, k)]["p90_abs_m"] < rows[("kinematic", axis, k)]
+                    ["p90_abs_m"] for k in range(1, 11)] for axis in ("longitudinal",
+                                                                        "lateral")}
+    for axis, wins in beats.items():
+        print(f"target: paper beats kinematic at every step, {axis}: "
+              f"{'met' if all(wins) else 'NOT met'} (steps won {sum(wins)}/10)")
+    best_learned = min(LEARNED, key=lambda m: at_1s[(m, "lateral")]["p90_abs_m"])
+    best_kin = min(KINEMATIC, key=lambda m: at_1s[(m, "lateral")]["p90_abs_m"])
+    ratio = at_1s[(best_learned, "lateral")]["p90_abs_m"] / at_1s[(best_kin, "lateral")][
+        "p90_abs_m"]
+    print(f"target: best learned ({best_learned}) lateral P90 at 1 s / best kinematic "
+          f"({best_kin}) = {ratio:.3f} (<= 0.7: {'met' if ratio <= 0.7 else 'NOT met'})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
