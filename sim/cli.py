@@ -446,7 +446,8 @@ def cmd_train(args) -> int:
     try:
         info = train(args.data, args.out, model=args.model, seed=args.seed,
                      split_seed=args.split_seed, stride_steps=args.stride,
-                     drop_aware=args.drop_aware, sensor=_sensor(args))
+                     histories=args.histories, drop_aware=args.drop_aware,
+                     sensor=_sensor(args))
     except PredictorError as exc:
         raise CLIError(str(exc)) from None
     w = info["windows"]
@@ -473,12 +474,17 @@ def _add_train(commands, common) -> None:
     tr.add_argument("--stride", type=int, default=10, metavar="STEPS",
                     help="steps between a target's training windows (default 10, one a "
                          "second; 1 or 2 for small data such as NGSIM)")
+    tr.add_argument("--histories", choices=("truth", "received"), default="truth",
+                    help="training histories: the dataset's values (truth, default; what "
+                         "'v2v evaluate' scores on) or as the host decodes the BSMs over an "
+                         "ideal channel (received: J2735 resolutions, --sensor errors; what "
+                         "the sweep trains on)")
     tr.add_argument("--drop-aware", action="store_true",
                     help="also train on the histories the host rebuilds over a lossy channel "
                          "(each scenario through bytes, channel and an estimator, with a drop "
                          "model, rate and estimator drawn per scenario)")
     tr.add_argument("--sensor", default="none",
-                    help="with --drop-aware: " + SENSOR_HELP)
+                    help="with --histories received or --drop-aware: " + SENSOR_HELP)
     tr.set_defaults(func=cmd_train)
 
 

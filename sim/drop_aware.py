@@ -8,6 +8,10 @@ from the seed and the scenario id (never from the other scenarios), from
 drawn again); the windows' futures stay the truth. Rate 0 is among the draws, so the
 ideal channel is part of the mix. A window whose target was not heard yet when its
 history starts is left out (it has no positions to learn from).
+
+:func:`received_windows` is the ideal channel alone: histories as the host decodes every
+BSM (J2735 resolutions: positions to 1e-7 deg, steering to 1.5 deg, ...; the senders'
+sensor errors if any), what a model meets over V2V with no loss.
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ from predictor import Windows
 
 from .dataset import Dataset
 
-__all__ = ["RATES", "MODELS", "ESTIMATORS", "draws", "drop_aware_windows"]
+__all__ = ["RATES", "MODELS", "ESTIMATORS", "draws", "drop_aware_windows", "received_windows"]
 
 RATES = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
 """Drop rates drawn from (uniformly)."""
@@ -81,4 +85,35 @@ def drop_aware_windows(ds: Dataset, scenario_ids, *, seed: int = 0, sensor=None,
             w = w.subset(np.isfinite(w.history[..., :2]).all(axis=(1, 2)))
             if len(w):
                 parts.append(w)
+    return Windows.concat(parts)
+
+
+def received_windows(ds: Dataset, scenario_ids, *, sensor=None, sensor_seed: int = 0,
+                     **window_args) -> Windows:
+    """The windows of ``scenario_ids`` of ``ds`` with the histories an ideal channel brings
+    the host: every other vehicle's decoded BSMs (made with the senders' ``sensor``
+    errors, :mod:`sim.sensors`), the host's own truth (as :func:`sim.reconstruct.observed_values`);
+    futures stay the truth. With no loss every frame arrives before its slot's deadline,
+    so these are the decoded frames themselves (tests/test_drop_aware.py checks them
+    against the channel and the estimators). ``window_args`` go to
+    :func:`sim.windows.make_windows`."""
+    from .broadcast import scenario_frames
+    from .windows import make_windows, scenario_series
+
+    part = ds.select(scenario_ids)
+    frames = {sf.scenario_id: sf for sf in scenario_frames(part, sensor=sensor,
+                                                           sensor_seed=sensor_seed)}
+    parts = []
+    for series in scenario_series(part):
+        sf = frames[series.scenario_id]
+        observed = series.values.copy()
+        offset = int(round(series.t_s[0] / 0.1))
+        n = observed.shape[1]
+        for row, vid in enumerate(series.vehicle_ids.tolist()):
+            if vid != series.host_id:
+                k = int(np.searchsorted(sf.vehicle_ids, vid))
+                observed[row] = sf.decoded[k, offset:offset + n]
+        w = make_windows(series, observed, **window_args)
+        if len(w):
+            parts.append(w)
     return Windows.concat(parts)

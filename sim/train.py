@@ -18,7 +18,7 @@ from predictor.split import split_by_scenario
 from predictor import Windows
 
 from .dataset import Dataset, read_dataset
-from .windows import DEFAULT_STRIDE_STEPS, build_windows, dataset_id
+from .windows import DEFAULT_STRIDE_STEPS, build_windows, dataset_id, lane_change_windows
 
 __all__ = ["MODEL_NAMES", "make_model", "split_windows", "train"]
 
@@ -39,16 +39,28 @@ def make_model(name: str, seed: int = 0, **params):
 
 
 def split_windows(data, split_seed: int = 0, stride_steps: int = DEFAULT_STRIDE_STEPS, *,
-                  drop_aware: bool = False, drop_seed: int = 0, sensor=None,
-                  sensor_seed: int = 0):
+                  histories: str = "truth", drop_aware: bool = False, drop_seed: int = 0,
+                  sensor=None, sensor_seed: int = 0):
     """(windows, masks) of dataset ``data`` (a folder or a Dataset): all its windows (one
     every ``stride_steps`` samples of a target, plus every step around lane changes) and
-    the ``{"train", "val", "test"}`` scenario masks. ``drop_aware``: the train and val
+    the ``{"train", "val", "test"}`` scenario masks. ``histories``: ``"truth"`` (the
+    dataset's values) or ``"received"`` (as the host decodes the BSMs over an ideal
+    channel, :func:`sim.drop_aware.received_windows`: what a model meets over V2V; slower,
+    every scenario is encoded and decoded). ``drop_aware``: the train and val
     scenarios' windows appear a second time with the histories the host would have rebuilt
     over a lossy channel (:mod:`sim.drop_aware`, draws from ``drop_seed``), from BSMs
     made with the senders' ``sensor`` errors (:mod:`sim.sensors`, from ``sensor_seed``)."""
     ds = data if isinstance(data, Dataset) else read_dataset(data)
-    windows = build_windows(ds, stride_steps=stride_steps)
+    if histories == "truth":
+        windows = build_windows(ds, stride_steps=stride_steps)
+    elif histories == "received":
+        from .drop_aware import received_windows
+        windows = received_windows(ds, ds.scenario_ids, sensor=sensor,
+                                   sensor_seed=sensor_seed, stride_steps=stride_steps,
+                                   events=lane_change_windows(ds))
+    else:
+        raise ConfigError(f"The 'histories' parameter of split_windows must be 'truth' or "
+                          f"'received'. Got {histories!r} instead.")
     masks = split_by_scenario(windows.scenario_id, seed=split_seed)
     if drop_aware:
         from .drop_aware import drop_aware_windows
@@ -61,8 +73,8 @@ def split_windows(data, split_seed: int = 0, stride_steps: int = DEFAULT_STRIDE_
 
 
 def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0,
-          stride_steps: int = DEFAULT_STRIDE_STEPS, drop_aware: bool = False,
-          sensor=None, **params) -> dict:
+          stride_steps: int = DEFAULT_STRIDE_STEPS, histories: str = "truth",
+          drop_aware: bool = False, sensor=None, **params) -> dict:
     """Fit ``model`` on the train split of dataset folder ``data``, early-stop on val, save
     it to ``out`` (:func:`predictor.persistence.save_model`). ``drop_aware``: also on
     histories rebuilt over a lossy channel (:func:`split_windows`; the senders measuring
@@ -74,8 +86,8 @@ def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0
 
     predictor = make_model(model, seed=seed, **params)
     started = time.perf_counter()
-    windows, masks = split_windows(data, split_seed, stride_steps, drop_aware=drop_aware,
-                                   sensor=sensor, sensor_seed=seed)
+    windows, masks = split_windows(data, split_seed, stride_steps, histories=histories,
+                                   drop_aware=drop_aware, sensor=sensor, sensor_seed=seed)
     if not masks["train"].any() or not masks["val"].any():
         raise InputError(f"{data}: the split (seed {split_seed}) leaves no training or no "
                          f"validation window ({len(windows)} windows in all); a dataset "
@@ -87,7 +99,7 @@ def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0
     save_model(predictor, out, data_id=data_id, split_seed=split_seed)
     return {"model": model, "out": str(Path(out)), "data_id": data_id,
             "split_seed": split_seed, "seed": seed, "stride_steps": stride_steps,
-            "drop_aware": drop_aware, "sensor": None if sensor is None else str(sensor),
+            "histories": histories, "drop_aware": drop_aware, "sensor": None if sensor is None else str(sensor),
             "windows": {k: int(v.sum()) for k, v in masks.items()},
             "windows_s": built - started, "fit_s": fitted - built,
             "history": {k: vars(v) for k, v in predictor.history_.items()}}

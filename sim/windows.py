@@ -38,7 +38,7 @@ from .dataset import Dataset, DatasetError
 
 __all__ = ["CONTEXT_NAMES", "CONTEXT_RANGE_M", "DEFAULT_STRIDE_STEPS", "LANE_WIDTH_M",
            "ScenarioSeries", "build_windows", "context_features", "dataset_id",
-           "event_windows", "make_windows", "scenario_series"]
+           "event_windows", "lane_change_windows", "make_windows", "scenario_series"]
 
 DEFAULT_STRIDE_STEPS = 10
 """Steps between the prediction times of one target [0.1 s]: one window a second keeps the
@@ -343,6 +343,13 @@ def event_windows(ds: Dataset, events: pa.Table | None = None) -> pa.Table:
     return evaluation_windows(ds, events, history_s=_HISTORY_S, horizon_s=_HORIZON_S)
 
 
+def lane_change_windows(ds: Dataset) -> pa.Table | None:
+    """:func:`event_windows` of the lane changes found in `ds`, or None where it has no
+    lanes (nothing to find)."""
+    has_lanes = ds.trajectories.column("lane").null_count < ds.trajectories.num_rows
+    return event_windows(ds) if has_lanes else None
+
+
 def build_windows(ds: Dataset, *, events: pa.Table | None | bool = None,
                   **kwargs) -> Windows:
     """:func:`make_windows` (truth in) over every scenario of `ds`, concatenated.
@@ -355,8 +362,7 @@ def build_windows(ds: Dataset, *, events: pa.Table | None | bool = None,
     if events is False:
         windows = None
     elif events is None:
-        has_lanes = ds.trajectories.column("lane").null_count < ds.trajectories.num_rows
-        windows = event_windows(ds) if has_lanes else None
+        windows = lane_change_windows(ds)
     elif isinstance(events, pa.Table):
         windows = event_windows(ds, events)
     else:

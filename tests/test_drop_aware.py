@@ -60,3 +60,39 @@ def test_split_windows_adds_lossy_copies_of_train_and_val_only(dataset):
     for split in ("train", "val"):
         assert masks[split].sum() < amasks[split].sum() <= 2 * masks[split].sum()
     assert amasks["test"].sum() == masks["test"].sum()
+
+
+def test_received_histories_are_what_an_ideal_channel_and_every_estimator_give(dataset):
+    from sim import reconstruct
+    from sim.broadcast import scenario_frames
+    from sim.drop_aware import received_windows
+    from sim.reconstruct import observed_values
+    from sim.windows import make_windows, scenario_series
+
+    ids = dataset.scenario_ids
+    got = received_windows(dataset, ids, stride_steps=10, context=False)
+    frames = scenario_frames(dataset)
+    view = reconstruct.receive_all(frames, "none", 4)
+    series = {s.scenario_id: s for s in scenario_series(dataset)}
+    for estimator, values in reconstruct.reconstruct_all(view).items():
+        want = [make_windows(series[sf.scenario_id],
+                             observed_values(series[sf.scenario_id], view, values, i),
+                             stride_steps=10, context=False) for i, sf in enumerate(frames)]
+        want = type(got).concat(want)
+        np.testing.assert_array_equal(got.history, want.history, err_msg=estimator)
+        np.testing.assert_array_equal(got.future, want.future)
+    truth = build_windows(dataset, events=False, stride_steps=10, context=False)
+    np.testing.assert_array_equal(got.future, truth.future)
+    off = np.abs(got.history[..., :2] - truth.history[..., :2])
+    assert 0 < off.max() < 0.012   # the J2735 position LSB (1e-7 deg)
+
+
+def test_split_windows_with_received_histories(dataset):
+    plain, masks = split_windows(dataset, 0, stride_steps=10)
+    got, gmasks = split_windows(dataset, 0, stride_steps=10, histories="received")
+    assert len(got) == len(plain) and all((gmasks[k] == masks[k]).all() for k in masks)
+    np.testing.assert_array_equal(got.lane_change, plain.lane_change)
+    assert not np.array_equal(got.history, plain.history)
+    from predictor.errors import ConfigError
+    with pytest.raises(ConfigError, match="'histories' parameter of split_windows"):
+        split_windows(dataset, 0, histories="noisy")

@@ -106,18 +106,20 @@ _MODEL_CODE = ("predictor/signals.py", "predictor/windows.py", "predictor/prepro
                "predictor/networks.py", "predictor/training.py", "predictor/paper.py",
                "predictor/sequence.py", "predictor/persistence.py", "predictor/split.py",
                "sim/windows.py", "sim/train.py")
-#: And what the drop-aware ones' training histories go through besides.
+#: And what their training histories go through besides: the histories are what the host
+#: receives (the codec, the sensors; for the drop-aware ones the channel and estimators).
 _DROP_CODE = ("sim/drop_aware.py", "sim/broadcast.py", "sim/reconstruct.py",
+              "j2735/batch.py", "j2735/units.py",
               "predictor/estimators.py", "predictor/estimator.py", "predictor/reception.py",
               "predictor/kalman.py", "predictor/kalman_kernel.py", "predictor/ctra.py",
               "channel/drops.py", "channel/radio.py", "channel/medium.py", "sim/sensors.py")
 
 
-def _code_hash(drop_aware: bool = False) -> str:
+def _code_hash() -> str:
     """Hash of the source the learned models depend on: a change of it retrains them."""
     root = Path(__file__).resolve().parents[2]
     h = hashlib.sha256()
-    for name in _MODEL_CODE + (_DROP_CODE if drop_aware else ()):
+    for name in _MODEL_CODE + _DROP_CODE:
         h.update(name.encode())
         h.update((root / name).read_bytes())
     return h.hexdigest()[:16]
@@ -150,8 +152,7 @@ def prepare(config: SweepConfig, *, log: Callable[[str], None] = print) -> Prepa
             key = hashlib.sha256(json.dumps({
                 "name": name, "data_id": data_id, "split_seed": config.split_seed,
                 "max_epochs": config.max_epochs,
-                "code": _code_hash(name.endswith("-drop")),
-                **({"sensor": config.sensor} if name.endswith("-drop") else {}),
+                "code": _code_hash(), "histories": "received", "sensor": config.sensor,
                 "version": MODEL_CACHE_VERSION}, sort_keys=True).encode()).hexdigest()[:16]
             path = _cache(config) / "models" / f"{name}-{key}"
             model_ids[name] = key
@@ -177,8 +178,8 @@ def prepare(config: SweepConfig, *, log: Callable[[str], None] = print) -> Prepa
 def _training_windows(ds, config: SweepConfig, drop_aware: bool):
     from sim.train import split_windows
 
-    return split_windows(ds, config.split_seed, drop_aware=drop_aware, sensor=config.sensor,
-                         sensor_seed=config.data_seed)
+    return split_windows(ds, config.split_seed, histories="received", drop_aware=drop_aware,
+                         sensor=config.sensor, sensor_seed=config.data_seed)
 
 
 def _train(name: str, windows, split, config: SweepConfig, path: Path, data_id: str) -> None:
