@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from .errors import ConfigError, InputError
+from .kinematic import ConstantVelocity
 from .networks import GRUNet, init_parameters
 from .paper import _check_int, _load_prefixed
 from .preprocess import Normalizer
@@ -32,6 +33,10 @@ OWN_FEATURES = ("x_rel_m", "y_rel_m", "dx_m", "dy_m", "speed_mps", "accel_lon_mp
 """The target's own per-sample input features, in column order (context ones follow)."""
 
 _SKIPS = ("own", "all", "none")
+_REFERENCES = ("diff", "cv")
+_MIRRORED_OWN = ("y_rel_m", "dy_m", "accel_lat_mps2", "yaw_rate_dps", "steering_wheel_deg",
+                 "sin_rel_heading")
+"""Own features whose sign flips when left and right are swapped (see :func:`mirror_plan`)."""
 _PLAIN = ("speed_mps", "accel_lon_mps2", "accel_lat_mps2", "yaw_rate_dps", "steering_wheel_deg")
 
 
@@ -45,6 +50,38 @@ def own_features(windows: Windows) -> np.ndarray:
     plain = windows.history[..., [INDEX[s] for s in _PLAIN]]
     return np.concatenate([np.stack([rx, ry, dx, dy], -1), plain,
                            np.stack([np.sin(rel), np.cos(rel)], -1)], axis=-1)
+
+
+def mirror_plan(context_names) -> tuple[np.ndarray, np.ndarray]:
+    """How the raw inputs (own features, then ``context_names`` values, then their presence
+    flags) change when left and right are swapped (the host frame's lateral axis flipped).
+
+    Returns ``(perm, sign)``, both (n_features,): the mirrored inputs are
+    ``sign * raw[..., perm]``. Own features in :data:`_MIRRORED_OWN` change sign; a context
+    column whose name has "left" trades places with its "right" twin (both must exist), and
+    one whose name ends in "lat_m" (a lateral offset [m]) changes sign; others stay.
+    """
+    names = list(context_names)
+    perm = list(range(len(OWN_FEATURES)))
+    sign = [-1.0 if f in _MIRRORED_OWN else 1.0 for f in OWN_FEATURES]
+    ctx_perm, ctx_sign = [], []
+    for name in names:
+        twin = (name.replace("left", "right") if "left" in name else
+                name.replace("right", "left") if "right" in name else name)
+        if twin not in names:
+            raise InputError(f"context column {name!r} has no mirror twin {twin!r} in "
+                             f"context_names; mirror=True needs both sides")
+        ctx_perm.append(names.index(twin))
+        ctx_sign.append(-1.0 if name.endswith("lat_m") else 1.0)
+    base, n = len(OWN_FEATURES), len(names)
+    perm += [base + j for j in ctx_perm] + [base + n + j for j in ctx_perm]
+    sign += ctx_sign + [1.0] * n
+    return np.asarray(perm), np.asarray(sign)
+
+
+def _mirror_targets(y: np.ndarray) -> np.ndarray:
+    """(n, HORIZON * 2) host-frame target offsets [m] with the lateral ones negated."""
+    return y * np.tile([1.0, -1.0], HORIZON)
 
 
 class GRUPredictor:
@@ -69,7 +106,9 @@ class GRUPredictor:
 
     def __init__(self, hidden: int = 64, use_context: bool = True,
                  train: TrainConfig | None = None, max_windows: int = 200_000,
-                 n_models: int = 3, dropout: float = 0.0, skip: str = "own", seed: int = 0):
+                 n_models: int = 3, dropout: float = 0.0, skip: str = "own",
+                 mirror: bool = False, loss_power: float = 0.0, reference: str = "diff",
+                 seed: int = 0):
         self.hidden = hidden
         self.use_context = use_context
         self.train = train
@@ -77,6 +116,9 @@ class GRUPredictor:
         self.n_models = n_models
         self.dropout = dropout
         self.skip = skip
+        self.mirror = mirror
+        self.loss_power = loss_power
+        self.reference = reference
         self.seed = seed
 
     def _train_config(self) -> TrainConfig:
@@ -95,9 +137,17 @@ class GRUPredictor:
         if self.skip not in _SKIPS:
             raise ConfigError(f"The 'skip' parameter of GRUPredictor must be one of "
                               f"{list(_SKIPS)}. Got {self.skip!r} instead.")
-        if not isinstance(self.use_context, bool):
-            raise ConfigError(f"The 'use_context' parameter of GRUPredictor must be a bool. "
-                              f"Got {self.use_context!r} instead.")
+        if self.reference not in _REFERENCES:
+            raise ConfigError(f"The 'reference' parameter of GRUPredictor must be one of "
+                              f"{list(_REFERENCES)}. Got {self.reference!r} instead.")
+        if not (isinstance(self.loss_power, (int, float)) and not isinstance(self.loss_power, bool)
+                and 0.0 <= self.loss_power <= 2.0):
+            raise ConfigError(f"The 'loss_power' parameter of GRUPredictor must be a float in "
+                              f"the range [0, 2]. Got {self.loss_power!r} instead.")
+        for flag in ("use_context", "mirror"):
+            if not isinstance(getattr(self, flag), bool):
+                raise ConfigError(f"The '{flag}' parameter of GRUPredictor must be a bool. "
+                                  f"Got {getattr(self, flag)!r} instead.")
         if not isinstance(self._train_config(), TrainConfig):
             raise ConfigError(f"The 'train' parameter of GRUPredictor must be a TrainConfig. "
                               f"Got {self.train!r} instead.")
@@ -114,7 +164,11 @@ class GRUPredictor:
         return np.concatenate(parts, axis=-1)
 
     def _inputs(self, windows: Windows) -> torch.Tensor:
-        z = np.nan_to_num(self.normalizer_.transform(self._raw(windows)), nan=0.0,
+        return self._scaled(self._raw(windows))
+
+    def _scaled(self, raw: np.ndarray) -> torch.Tensor:
+        """Raw inputs (n, HISTORY, n_features) normalised, NaN -> 0, clipped to [-5, 5]."""
+        z = np.nan_to_num(self.normalizer_.transform(raw), nan=0.0,
                           posinf=0.0, neginf=0.0)
         return torch.from_numpy(np.clip(z, -5, 5).astype(np.float32))
 
@@ -138,16 +192,22 @@ class GRUPredictor:
             train_windows = train_windows.subset(np.sort(keep.numpy()))
         self.context_names_ = (train_windows.context_names
                                if self.use_context and train_windows.context is not None else ())
-        self.normalizer_ = Normalizer(quantile=0.001).fit(self._raw(train_windows))
-        y_train = _targets(train_windows)
+        raw, y_train = self._raw(train_windows), self._targets(train_windows)
+        if self.mirror:
+            perm, sign = mirror_plan(self.context_names_)
+            raw = np.concatenate([raw, sign * raw[..., perm]])
+            y_train = np.concatenate([y_train, _mirror_targets(y_train)])
+        self.normalizer_ = Normalizer(quantile=0.001).fit(raw)
         scale = y_train.std(axis=0)
         self.target_scale_ = np.where(scale > 1e-6, scale, 1.0)
         n_in = self.normalizer_.low_.shape[0]
-        tr = (self._inputs(train_windows),
+        tr = (self._scaled(raw),
               torch.from_numpy((y_train / self.target_scale_).astype(np.float32)))
         va = (self._inputs(val_windows),
-              torch.from_numpy((_targets(val_windows) / self.target_scale_).astype(np.float32)))
-        loss = (lambda m, x, y: torch.mean((m(x) - y) ** 2))
+              torch.from_numpy((self._targets(val_windows) / self.target_scale_).astype(np.float32)))
+        weight = self.target_scale_ ** self.loss_power
+        weight = torch.from_numpy((weight / weight.mean()).astype(np.float32))
+        loss = (lambda m, x, y: torch.mean(weight * (m(x) - y) ** 2))
         self.nets_: list[GRUNet] = []
         self.history_: dict[str, TrainResult] = {}
         for k in range(self.n_models):
@@ -164,6 +224,12 @@ class GRUPredictor:
         n_skip = {"all": n_in, "own": len(OWN_FEATURES), "none": 0}[self.skip]
         return GRUNet(n_in, HISTORY, HORIZON * 2, self.hidden, float(self.dropout), n_skip)
 
+    def _targets(self, windows: Windows) -> np.ndarray:
+        """(n, HORIZON * 2) host-frame offsets [m] of the true future from the reference
+        extrapolation (``reference``), steps major."""
+        return (windows.future_host() - _reference_host(windows, self.reference)).reshape(
+            len(windows), -1)
+
     def _check_fitted(self) -> None:
         if not hasattr(self, "nets_"):
             raise ConfigError("this GRUPredictor is not fitted yet: call fit() or load_model()")
@@ -177,7 +243,7 @@ class GRUPredictor:
         with torch.inference_mode():
             out = np.mean([net(x).numpy().astype(np.float64) for net in self.nets_], axis=0)
         disp = (out * self.target_scale_).reshape(len(windows), HORIZON, 2)
-        return _constant_velocity_host(windows) + disp
+        return _reference_host(windows, self.reference) + disp
 
     def predict(self, windows: Windows) -> np.ndarray:
         """(n, HORIZON, 2) predicted ENU positions (east, north) [m]."""
@@ -239,6 +305,17 @@ def _usable(windows: Windows) -> np.ndarray:
         windows.history[:, -1, :2]).all(axis=1)
 
 
+def _reference_host(windows: Windows, reference: str) -> np.ndarray:
+    """(n, HORIZON, 2) host-frame positions [m] the network corrects: "diff"
+    (:func:`_constant_velocity_host`) or "cv" (:class:`~predictor.kinematic.ConstantVelocity`:
+    the speed and heading at t0, "diff" where that is not finite)."""
+    diff = _constant_velocity_host(windows)
+    if reference == "diff":
+        return diff
+    cv = np.stack(windows.host_frame(ConstantVelocity().predict(windows)), axis=-1)
+    return np.where(np.isfinite(cv).all(axis=(1, 2))[:, None, None], cv, diff)
+
+
 def _constant_velocity_host(windows: Windows) -> np.ndarray:
     """(n, HORIZON, 2) host-frame positions [m] extrapolating the last position difference
     (zero velocity where it is unknown): the reference the network corrects."""
@@ -247,9 +324,3 @@ def _constant_velocity_host(windows: Windows) -> np.ndarray:
     vel = np.nan_to_num(np.stack([hx[:, -1] - hx[:, -2], hy[:, -1] - hy[:, -2]], -1))
     k = np.arange(1, HORIZON + 1, dtype=float)[None, :, None]
     return last[:, None, :] + k * vel[:, None, :]
-
-
-def _targets(windows: Windows) -> np.ndarray:
-    """(n, HORIZON * 2) host-frame offsets [m] of the true future from the constant
-    velocity extrapolation, steps major."""
-    return (windows.future_host() - _constant_velocity_host(windows)).reshape(len(windows), -1)
