@@ -258,7 +258,8 @@ class GRUPredictor:
         config = {"hidden": self.hidden, "use_context": self.use_context,
                   "train": self._train_config().to_dict(), "max_windows": self.max_windows,
                   "n_models": self.n_models, "dropout": self.dropout, "skip": self.skip,
-                  "seed": self.seed}
+                  "mirror": self.mirror, "loss_power": self.loss_power,
+                  "reference": self.reference, "seed": self.seed}
         stats = {"normalizer": self.normalizer_.to_json(),
                  "target_scale_m": self.target_scale_.tolist(),
                  "context_names": list(self.context_names_)}
@@ -272,6 +273,8 @@ class GRUPredictor:
                    train=TrainConfig(**config["train"]), max_windows=config["max_windows"],
                    n_models=config.get("n_models", 1), dropout=config.get("dropout", 0.0),
                    skip=config.get("skip", "all"),  # folders from before 'skip': "all"
+                   mirror=config.get("mirror", False), loss_power=config.get("loss_power", 0.0),
+                   reference=config.get("reference", "diff"),  # before 'reference': "diff"
                    seed=config["seed"])
         self._validate()
         self.normalizer_ = Normalizer.from_json(stats["normalizer"])

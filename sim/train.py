@@ -20,7 +20,7 @@ from predictor import Windows
 from .dataset import Dataset, read_dataset
 from .windows import DEFAULT_STRIDE_STEPS, build_windows, dataset_id
 
-__all__ = ["MODEL_NAMES", "make_model", "split_windows", "train"]
+__all__ = ["MODEL_NAMES", "make_model", "select_sources", "split_windows", "train"]
 
 MODEL_NAMES = ("paper", "gru")
 """What ``--model`` accepts."""
@@ -36,6 +36,21 @@ def make_model(name: str, seed: int = 0, **params):
         raise ConfigError(f"The 'model' parameter of train must be one of "
                           f"{list(MODEL_NAMES)}. Got {name!r} instead.")
     return classes[name](seed=seed, **params)
+
+
+def select_sources(ds: Dataset, sources, what: str = "the dataset") -> Dataset:
+    """The scenarios of ``ds`` whose ``source`` column is one of ``sources`` (strings such
+    as "ngsim:US-101"). Raises InputError listing the sources present when none match;
+    ``what`` names the data in that message."""
+    wanted = [str(s) for s in sources]
+    column = ds.scenarios.column("source").to_pylist()
+    ids = ds.scenarios.column("scenario_id").to_pylist()
+    keep = [i for i, src in zip(ids, column) if src in wanted]
+    if not keep:
+        present = sorted({str(src) for src in column})
+        raise InputError(f"{what}: no scenario has source {', '.join(map(repr, wanted))}; "
+                         f"the sources present are {', '.join(map(repr, present)) or 'none'}")
+    return ds.select(keep)
 
 
 def split_windows(data, split_seed: int = 0, stride_steps: int = DEFAULT_STRIDE_STEPS, *,
@@ -59,18 +74,24 @@ def split_windows(data, split_seed: int = 0, stride_steps: int = DEFAULT_STRIDE_
 
 def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0,
           stride_steps: int = DEFAULT_STRIDE_STEPS, drop_aware: bool = False,
-          **params) -> dict:
+          sources=None, **params) -> dict:
     """Fit ``model`` on the train split of dataset folder ``data``, early-stop on val, save
     it to ``out`` (:func:`predictor.persistence.save_model`). ``drop_aware``: also on
     histories rebuilt over a lossy channel (:func:`split_windows`). ``stride_steps``: steps
     between training windows of a target (smaller: more, overlapping windows; small
-    datasets such as NGSIM gain from 1 or 2). Returns a summary dict (model, windows per
+    datasets such as NGSIM gain from 1 or 2). ``sources``: train only on the scenarios
+    whose ``source`` is one of these (:func:`select_sources`; the split of a scenario does
+    not depend on the others, so ``v2v evaluate`` on the whole folder still scores only
+    test scenarios). Returns a summary dict (model, windows per
     split, seconds, data_id, per-network training results)."""
     from predictor.persistence import save_model
 
     predictor = make_model(model, seed=seed, **params)
     started = time.perf_counter()
-    windows, masks = split_windows(data, split_seed, stride_steps, drop_aware=drop_aware)
+    ds = read_dataset(data)
+    if sources:
+        ds = select_sources(ds, sources, what=str(data))
+    windows, masks = split_windows(ds, split_seed, stride_steps, drop_aware=drop_aware)
     if not masks["train"].any() or not masks["val"].any():
         raise InputError(f"{data}: the split (seed {split_seed}) leaves no training or no "
                          f"validation window ({len(windows)} windows in all); a dataset "
@@ -82,7 +103,7 @@ def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0
     save_model(predictor, out, data_id=data_id, split_seed=split_seed)
     return {"model": model, "out": str(Path(out)), "data_id": data_id,
             "split_seed": split_seed, "seed": seed, "stride_steps": stride_steps,
-            "drop_aware": drop_aware,
+            "drop_aware": drop_aware, "sources": list(sources) if sources else None,
             "windows": {k: int(v.sum()) for k, v in masks.items()},
             "windows_s": built - started, "fit_s": fitted - built,
             "history": {k: vars(v) for k, v in predictor.history_.items()}}

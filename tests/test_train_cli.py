@@ -63,3 +63,63 @@ def test_evaluate_scores_only_the_test_split_of_the_training_data(dataset, tmp_p
     info = evaluate(dataset, tmp_path / "eval", model=tmp_path / "m", n_boot=0)
     assert info["split"] == "test" and "paper" in info["models"]
     assert info["model"]["split_seed"] == 2
+
+
+@pytest.fixture(scope="module")
+def two_sources(dataset, tmp_path_factory):
+    """The small synthetic set with its scenarios relabelled: every third one "other:B"."""
+    import pyarrow as pa
+
+    from sim.dataset import Dataset, read_dataset, write_dataset
+
+    ds = read_dataset(dataset)
+    ids = ds.scenarios.column("scenario_id").to_pylist()
+    labels = ["other:B" if k % 3 == 0 else "synthetic" for k in range(len(ids))]
+    scenarios = ds.scenarios.set_column(ds.scenarios.schema.get_field_index("source"),
+                                        "source", pa.array(labels, pa.string()))
+    folder = tmp_path_factory.mktemp("data") / "two"
+    write_dataset(Dataset(ds.trajectories, scenarios, ds.meta), folder)
+    return folder, {i for i, s in zip(ids, labels) if s == "other:B"}
+
+
+def test_train_source_keeps_only_matching_scenarios(two_sources, tmp_path, capsys):
+    from sim.train import train
+
+    folder, other = two_sources
+    info = train(folder, tmp_path / "b", model="paper", stride_steps=5, sources=["other:B"])
+    both = train(folder, tmp_path / "ab", model="paper", stride_steps=5,
+                 sources=["other:B", "synthetic"])
+    assert info["sources"] == ["other:B"]
+    assert 0 < sum(info["windows"].values()) < sum(both["windows"].values())
+    code = main(["train", "--data", str(folder), "--out", str(tmp_path / "m"),
+                 "--stride", "5", "--source", "other:B"])
+    assert code == 0, capsys.readouterr()
+    assert capsys.readouterr().out.startswith(
+        f"trained paper on {info['windows']['train']} window(s), early-stopped on "
+        f"{info['windows']['val']} ")
+    code = main(["train", "--data", str(folder), "--out", str(tmp_path / "m2"),
+                 "--stride", "5", "--source", "other:B,synthetic"])
+    assert code == 0
+    assert capsys.readouterr().out.startswith(
+        f"trained paper on {both['windows']['train']} window(s)")
+
+
+def test_train_source_that_matches_nothing_lists_the_sources(two_sources, tmp_path, capsys):
+    folder, _ = two_sources
+    code = main(["train", "--data", str(folder), "--out", str(tmp_path / "m"),
+                 "--source", "ngsim:US-101", "--source", "nyc"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.splitlines()) == 1
+    assert err == (f"error: {folder}: no scenario has source 'ngsim:US-101', 'nyc'; the "
+                   f"sources present are 'other:B', 'synthetic'\n")
+    assert not (tmp_path / "m").exists()
+
+
+def test_select_sources_selects_by_scenario(two_sources):
+    from sim.dataset import read_dataset
+    from sim.train import select_sources
+
+    folder, other = two_sources
+    picked = select_sources(read_dataset(folder), ["other:B"])
+    assert set(picked.scenarios.column("scenario_id").to_pylist()) == other
+    assert set(picked.trajectories.column("scenario_id").to_pylist()) == other
