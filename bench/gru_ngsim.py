@@ -1,8 +1,10 @@
 """Benchmark: the GRU predictor against constant velocity on NGSIM US-101 (issue 6 target).
 
-Trains :class:`predictor.sequence.GRUPredictor` (its defaults unless told otherwise) on the
-train split (:func:`predictor.split.split_by_scenario`, seed 0) of the US-101 scenarios of
-an NGSIM import (``v2v scenarios import ngsim``), windows every ``--stride`` steps,
+Trains :class:`predictor.sequence.GRUPredictor` (its defaults, plus ``mirror=True`` unless
+``--no-mirror``: the NGSIM recipe, ``v2v train --model gru --source ngsim:US-101 --stride 5
+--mirror``) on the train split (:func:`predictor.split.split_by_scenario`, seed 0) of the
+US-101 scenarios of an NGSIM import (``v2v scenarios import ngsim``), windows every
+``--stride`` steps (default 5),
 early-stopped on the val split; optionally (``--synthetic DIR``) also one trained on a
 synthetic set only, or (``--synthetic-model DIR``) one loaded from a model folder that
 ``v2v train --model gru`` wrote. Then prints, on the val and the test split (windows of the default
@@ -16,8 +18,8 @@ Settings are chosen on val; test is for the report. Timings are rough (shared ma
 
 Usage::
 
-    python bench/gru_ngsim.py --ngsim /tmp/gru2_ngsim [--stride 2] [--synthetic DIR |
-                              --synthetic-model MODEL]
+    python bench/gru_ngsim.py --ngsim /tmp/gru2_ngsim [--stride 5] [--no-mirror]
+                              [--synthetic DIR | --synthetic-model MODEL]
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from predictor import BASELINES, score  # noqa: E402
 from predictor.sequence import GRUPredictor  # noqa: E402
 from predictor.split import split_by_scenario  # noqa: E402
 from sim.dataset import Dataset, read_dataset  # noqa: E402
-from sim.windows import DEFAULT_STRIDE_STEPS, build_windows  # noqa: E402
+from sim.windows import build_windows  # noqa: E402
 
 
 def only_source(ds: Dataset, source: str) -> Dataset:
@@ -52,7 +54,7 @@ def splits(windows):
 
 def fit(train, val, args):
     start = time.perf_counter()
-    model = GRUPredictor(seed=args.seed).fit(train, val)
+    model = GRUPredictor(mirror=args.mirror, seed=args.seed).fit(train, val)
     took = time.perf_counter() - start
     epochs = ", ".join(f"{r.epochs}/{r.best_epoch}" for r in model.history_.values())
     print(f"  trained in {took:.0f} s on {torch.get_num_threads()} thread(s), {len(train)} "
@@ -87,8 +89,11 @@ def report(models, part, name):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ngsim", required=True, help="folder from 'v2v scenarios import ngsim'")
-    parser.add_argument("--stride", type=int, default=DEFAULT_STRIDE_STEPS,
-                        help="steps between training windows of a target")
+    parser.add_argument("--stride", type=int, default=5,
+                        help="steps between training windows of a target (default 5; the "
+                             "evaluation windows keep the default stride)")
+    parser.add_argument("--mirror", action=argparse.BooleanOptionalAction, default=True,
+                        help="train on left/right mirrored copies too (default on)")
     parser.add_argument("--synthetic", help="also train on this synthetic set only")
     parser.add_argument("--synthetic-model", help="also score this model folder")
     parser.add_argument("--seed", type=int, default=0)

@@ -7,8 +7,10 @@ lateral acceleration, yaw rate, steering wheel angle, sine and cosine of the hea
 relative to the host's, and (``use_context``) the ``Windows.context`` features of the
 surrounding vehicles with a presence flag each (NaN = no such vehicle). Features are
 normalised to [-1, 1] with robust training quantiles; targets (the offsets of the true
-future from a constant-velocity extrapolation of the last position difference,
-(HORIZON, 2) [m]) are scaled by their training standard deviation.
+future from a reference extrapolation, (HORIZON, 2) [m]: by default the constant velocity
+baseline from the speed and heading at t0) are scaled by their training standard
+deviation. ``mirror`` adds a left/right mirrored copy of every training window
+(:func:`mirror_plan`), which the few NGSIM scenarios gain from.
 """
 
 from __future__ import annotations
@@ -95,7 +97,14 @@ class GRUPredictor:
     while training, in [0, 1), ``skip``: what the linear skip from the flattened history
     sees: "own" (the target's own features: the context, 2 x 18 columns a step, only
     through the GRU, which generalises better on the few NGSIM scenarios), "all" or
-    "none", ``seed``.
+    "none", ``mirror``: also train on every window mirrored left/right (lateral axis
+    flipped, left and right context swapped; twice the training windows), ``loss_power``
+    in [0, 2]: output j of the loss weighs ``target_scale_[j] ** loss_power`` (0: all steps
+    and axes alike in standard units; 2: squared metres, as the RMSE counts), ``reference``:
+    the extrapolation the network corrects, "cv" (:class:`~predictor.kinematic.
+    ConstantVelocity`: speed and heading at t0; on NGSIM US-101 val about 0.70x CV against
+    0.75x for "diff") or "diff" (the last position difference; what folders from before
+    this setting load as), ``seed``.
 
     Learned state: ``nets_`` (``n_models`` :class:`GRUNet`), ``normalizer_``,
     ``target_scale_`` (HORIZON * 2,) [m], ``context_names_`` (the context columns used),
@@ -107,7 +116,7 @@ class GRUPredictor:
     def __init__(self, hidden: int = 64, use_context: bool = True,
                  train: TrainConfig | None = None, max_windows: int = 200_000,
                  n_models: int = 3, dropout: float = 0.0, skip: str = "own",
-                 mirror: bool = False, loss_power: float = 0.0, reference: str = "diff",
+                 mirror: bool = False, loss_power: float = 0.0, reference: str = "cv",
                  seed: int = 0):
         self.hidden = hidden
         self.use_context = use_context

@@ -428,7 +428,8 @@ def cmd_train(args) -> int:
         info = train(args.data, args.out, model=args.model, seed=args.seed,
                      split_seed=args.split_seed, stride_steps=args.stride,
                      drop_aware=args.drop_aware,
-                     sources=[s for arg in args.source or () for s in arg.split(",") if s])
+                     sources=[s for arg in args.source or () for s in arg.split(",") if s],
+                     **({"mirror": True} if args.mirror else {}))
     except PredictorError as exc:
         raise CLIError(str(exc)) from None
     w = info["windows"]
@@ -459,6 +460,9 @@ def _add_train(commands, common) -> None:
                     help="also train on the histories the host rebuilds over a lossy channel "
                          "(each scenario through bytes, channel and an estimator, with a drop "
                          "model, rate and estimator drawn per scenario)")
+    tr.add_argument("--mirror", action="store_true",
+                    help="gru: also train on left/right mirrored copies of the windows "
+                         "(helps small data such as NGSIM; twice the training time)")
     tr.add_argument("--source", action="append", metavar="SRC",
                     help="train only on scenarios whose source is SRC (e.g. ngsim:US-101); "
                          "repeat or comma-separate for several")

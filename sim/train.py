@@ -86,6 +86,8 @@ def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0
     split, seconds, data_id, per-network training results)."""
     from predictor.persistence import save_model
 
+    if params.get("mirror") and model != "gru":
+        raise ConfigError(f"mirror is a setting of the gru model, not of {model!r}")
     predictor = make_model(model, seed=seed, **params)
     started = time.perf_counter()
     ds = read_dataset(data)

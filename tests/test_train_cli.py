@@ -31,13 +31,14 @@ def test_train_writes_a_model_that_reloads(dataset, tmp_path, capsys):
 
     out = tmp_path / "model"
     code = main(["train", "--data", str(dataset), "--out", str(out), "--model", "gru",
-                 "--seed", "2", "--split-seed", "1", "--stride", "5"])
+                 "--seed", "2", "--split-seed", "1", "--stride", "5", "--mirror"])
     lines = capsys.readouterr().out.splitlines()
     assert code == 0, lines
     assert lines[0].startswith("trained gru on ") and lines[-1] == f"wrote {out}"
     meta = json.loads((out / "model.json").read_text())
     assert meta["data_id"] == dataset_id(dataset) and meta["split_seed"] == 1
     assert meta["model"] == "gru" and meta["config"]["seed"] == 2
+    assert meta["config"]["mirror"] is True
     model = load_model(out)
     windows, masks = split_windows(dataset, 1)
     assert masks["train"].any() and masks["test"].any()
@@ -53,6 +54,10 @@ def test_train_errors_are_one_line(dataset, tmp_path, capsys):
     assert code == 2 and err.startswith("error: ") and len(err.splitlines()) == 1
     with pytest.raises(SystemExit):
         main(["train", "--data", str(dataset), "--out", str(tmp_path / "m"), "--model", "x"])
+    capsys.readouterr()
+    code = main(["train", "--data", str(dataset), "--out", str(tmp_path / "m"), "--mirror"])
+    assert code == 2 and capsys.readouterr().err == (
+        "error: mirror is a setting of the gru model, not of 'paper'\n")
 
 
 def test_evaluate_scores_only_the_test_split_of_the_training_data(dataset, tmp_path):
