@@ -7,8 +7,10 @@ lateral acceleration, yaw rate, steering wheel angle, sine and cosine of the hea
 relative to the host's, and (``use_context``) the ``Windows.context`` features of the
 surrounding vehicles with a presence flag each (NaN = no such vehicle). Features are
 normalised to [-1, 1] with robust training quantiles; targets (the offsets of the true
-future from a constant-velocity extrapolation of the last position difference,
-(HORIZON, 2) [m]) are scaled by their training standard deviation.
+future from a reference extrapolation, (HORIZON, 2) [m]: by default the constant velocity
+baseline from the speed and heading at t0) are scaled by their training standard
+deviation. ``mirror`` adds a left/right mirrored copy of every training window
+(:func:`mirror_plan`), which the few NGSIM scenarios gain from.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import numpy as np
 import torch
 
 from .errors import ConfigError, InputError
+from .kinematic import ConstantVelocity
 from .networks import GRUNet, init_parameters
 from .paper import _check_int, _load_prefixed
 from .preprocess import Normalizer
@@ -32,6 +35,10 @@ OWN_FEATURES = ("x_rel_m", "y_rel_m", "dx_m", "dy_m", "speed_mps", "accel_lon_mp
 """The target's own per-sample input features, in column order (context ones follow)."""
 
 _SKIPS = ("own", "all", "none")
+_REFERENCES = ("diff", "cv")
+_MIRRORED_OWN = ("y_rel_m", "dy_m", "accel_lat_mps2", "yaw_rate_dps", "steering_wheel_deg",
+                 "sin_rel_heading")
+"""Own features whose sign flips when left and right are swapped (see :func:`mirror_plan`)."""
 _PLAIN = ("speed_mps", "accel_lon_mps2", "accel_lat_mps2", "yaw_rate_dps", "steering_wheel_deg")
 
 
@@ -47,6 +54,38 @@ def own_features(windows: Windows) -> np.ndarray:
                            np.stack([np.sin(rel), np.cos(rel)], -1)], axis=-1)
 
 
+def mirror_plan(context_names) -> tuple[np.ndarray, np.ndarray]:
+    """How the raw inputs (own features, then ``context_names`` values, then their presence
+    flags) change when left and right are swapped (the host frame's lateral axis flipped).
+
+    Returns ``(perm, sign)``, both (n_features,): the mirrored inputs are
+    ``sign * raw[..., perm]``. Own features in :data:`_MIRRORED_OWN` change sign; a context
+    column whose name has "left" trades places with its "right" twin (both must exist), and
+    one whose name ends in "lat_m" (a lateral offset [m]) changes sign; others stay.
+    """
+    names = list(context_names)
+    perm = list(range(len(OWN_FEATURES)))
+    sign = [-1.0 if f in _MIRRORED_OWN else 1.0 for f in OWN_FEATURES]
+    ctx_perm, ctx_sign = [], []
+    for name in names:
+        twin = (name.replace("left", "right") if "left" in name else
+                name.replace("right", "left") if "right" in name else name)
+        if twin not in names:
+            raise InputError(f"context column {name!r} has no mirror twin {twin!r} in "
+                             f"context_names; mirror=True needs both sides")
+        ctx_perm.append(names.index(twin))
+        ctx_sign.append(-1.0 if name.endswith("lat_m") else 1.0)
+    base, n = len(OWN_FEATURES), len(names)
+    perm += [base + j for j in ctx_perm] + [base + n + j for j in ctx_perm]
+    sign += ctx_sign + [1.0] * n
+    return np.asarray(perm), np.asarray(sign)
+
+
+def _mirror_targets(y: np.ndarray) -> np.ndarray:
+    """(n, HORIZON * 2) host-frame target offsets [m] with the lateral ones negated."""
+    return y * np.tile([1.0, -1.0], HORIZON)
+
+
 class GRUPredictor:
     """GRU sequence model predicting all steps directly (see the module docstring).
 
@@ -58,7 +97,14 @@ class GRUPredictor:
     while training, in [0, 1), ``skip``: what the linear skip from the flattened history
     sees: "own" (the target's own features: the context, 2 x 18 columns a step, only
     through the GRU, which generalises better on the few NGSIM scenarios), "all" or
-    "none", ``seed``.
+    "none", ``mirror``: also train on every window mirrored left/right (lateral axis
+    flipped, left and right context swapped; twice the training windows), ``loss_power``
+    in [0, 2]: output j of the loss weighs ``target_scale_[j] ** loss_power`` (0: all steps
+    and axes alike in standard units; 2: squared metres, as the RMSE counts), ``reference``:
+    the extrapolation the network corrects, "cv" (:class:`~predictor.kinematic.
+    ConstantVelocity`: speed and heading at t0; on NGSIM US-101 val about 0.70x CV against
+    0.75x for "diff") or "diff" (the last position difference; what folders from before
+    this setting load as), ``seed``.
 
     Learned state: ``nets_`` (``n_models`` :class:`GRUNet`), ``normalizer_``,
     ``target_scale_`` (HORIZON * 2,) [m], ``context_names_`` (the context columns used),
@@ -69,7 +115,9 @@ class GRUPredictor:
 
     def __init__(self, hidden: int = 64, use_context: bool = True,
                  train: TrainConfig | None = None, max_windows: int = 200_000,
-                 n_models: int = 3, dropout: float = 0.0, skip: str = "own", seed: int = 0):
+                 n_models: int = 3, dropout: float = 0.0, skip: str = "own",
+                 mirror: bool = False, loss_power: float = 0.0, reference: str = "cv",
+                 seed: int = 0):
         self.hidden = hidden
         self.use_context = use_context
         self.train = train
@@ -77,6 +125,9 @@ class GRUPredictor:
         self.n_models = n_models
         self.dropout = dropout
         self.skip = skip
+        self.mirror = mirror
+        self.loss_power = loss_power
+        self.reference = reference
         self.seed = seed
 
     def _train_config(self) -> TrainConfig:
@@ -95,9 +146,17 @@ class GRUPredictor:
         if self.skip not in _SKIPS:
             raise ConfigError(f"The 'skip' parameter of GRUPredictor must be one of "
                               f"{list(_SKIPS)}. Got {self.skip!r} instead.")
-        if not isinstance(self.use_context, bool):
-            raise ConfigError(f"The 'use_context' parameter of GRUPredictor must be a bool. "
-                              f"Got {self.use_context!r} instead.")
+        if self.reference not in _REFERENCES:
+            raise ConfigError(f"The 'reference' parameter of GRUPredictor must be one of "
+                              f"{list(_REFERENCES)}. Got {self.reference!r} instead.")
+        if not (isinstance(self.loss_power, (int, float)) and not isinstance(self.loss_power, bool)
+                and 0.0 <= self.loss_power <= 2.0):
+            raise ConfigError(f"The 'loss_power' parameter of GRUPredictor must be a float in "
+                              f"the range [0, 2]. Got {self.loss_power!r} instead.")
+        for flag in ("use_context", "mirror"):
+            if not isinstance(getattr(self, flag), bool):
+                raise ConfigError(f"The '{flag}' parameter of GRUPredictor must be a bool. "
+                                  f"Got {getattr(self, flag)!r} instead.")
         if not isinstance(self._train_config(), TrainConfig):
             raise ConfigError(f"The 'train' parameter of GRUPredictor must be a TrainConfig. "
                               f"Got {self.train!r} instead.")
@@ -114,7 +173,11 @@ class GRUPredictor:
         return np.concatenate(parts, axis=-1)
 
     def _inputs(self, windows: Windows) -> torch.Tensor:
-        z = np.nan_to_num(self.normalizer_.transform(self._raw(windows)), nan=0.0,
+        return self._scaled(self._raw(windows))
+
+    def _scaled(self, raw: np.ndarray) -> torch.Tensor:
+        """Raw inputs (n, HISTORY, n_features) normalised, NaN -> 0, clipped to [-5, 5]."""
+        z = np.nan_to_num(self.normalizer_.transform(raw), nan=0.0,
                           posinf=0.0, neginf=0.0)
         return torch.from_numpy(np.clip(z, -5, 5).astype(np.float32))
 
@@ -138,16 +201,22 @@ class GRUPredictor:
             train_windows = train_windows.subset(np.sort(keep.numpy()))
         self.context_names_ = (train_windows.context_names
                                if self.use_context and train_windows.context is not None else ())
-        self.normalizer_ = Normalizer(quantile=0.001).fit(self._raw(train_windows))
-        y_train = _targets(train_windows)
+        raw, y_train = self._raw(train_windows), self._targets(train_windows)
+        if self.mirror:
+            perm, sign = mirror_plan(self.context_names_)
+            raw = np.concatenate([raw, sign * raw[..., perm]])
+            y_train = np.concatenate([y_train, _mirror_targets(y_train)])
+        self.normalizer_ = Normalizer(quantile=0.001).fit(raw)
         scale = y_train.std(axis=0)
         self.target_scale_ = np.where(scale > 1e-6, scale, 1.0)
         n_in = self.normalizer_.low_.shape[0]
-        tr = (self._inputs(train_windows),
+        tr = (self._scaled(raw),
               torch.from_numpy((y_train / self.target_scale_).astype(np.float32)))
         va = (self._inputs(val_windows),
-              torch.from_numpy((_targets(val_windows) / self.target_scale_).astype(np.float32)))
-        loss = (lambda m, x, y: torch.mean((m(x) - y) ** 2))
+              torch.from_numpy((self._targets(val_windows) / self.target_scale_).astype(np.float32)))
+        weight = self.target_scale_ ** self.loss_power
+        weight = torch.from_numpy((weight / weight.mean()).astype(np.float32))
+        loss = (lambda m, x, y: torch.mean(weight * (m(x) - y) ** 2))
         self.nets_: list[GRUNet] = []
         self.history_: dict[str, TrainResult] = {}
         for k in range(self.n_models):
@@ -164,6 +233,12 @@ class GRUPredictor:
         n_skip = {"all": n_in, "own": len(OWN_FEATURES), "none": 0}[self.skip]
         return GRUNet(n_in, HISTORY, HORIZON * 2, self.hidden, float(self.dropout), n_skip)
 
+    def _targets(self, windows: Windows) -> np.ndarray:
+        """(n, HORIZON * 2) host-frame offsets [m] of the true future from the reference
+        extrapolation (``reference``), steps major."""
+        return (windows.future_host() - _reference_host(windows, self.reference)).reshape(
+            len(windows), -1)
+
     def _check_fitted(self) -> None:
         if not hasattr(self, "nets_"):
             raise ConfigError("this GRUPredictor is not fitted yet: call fit() or load_model()")
@@ -177,7 +252,7 @@ class GRUPredictor:
         with torch.inference_mode():
             out = np.mean([net(x).numpy().astype(np.float64) for net in self.nets_], axis=0)
         disp = (out * self.target_scale_).reshape(len(windows), HORIZON, 2)
-        return _constant_velocity_host(windows) + disp
+        return _reference_host(windows, self.reference) + disp
 
     def predict(self, windows: Windows) -> np.ndarray:
         """(n, HORIZON, 2) predicted ENU positions (east, north) [m]."""
@@ -192,7 +267,8 @@ class GRUPredictor:
         config = {"hidden": self.hidden, "use_context": self.use_context,
                   "train": self._train_config().to_dict(), "max_windows": self.max_windows,
                   "n_models": self.n_models, "dropout": self.dropout, "skip": self.skip,
-                  "seed": self.seed}
+                  "mirror": self.mirror, "loss_power": self.loss_power,
+                  "reference": self.reference, "seed": self.seed}
         stats = {"normalizer": self.normalizer_.to_json(),
                  "target_scale_m": self.target_scale_.tolist(),
                  "context_names": list(self.context_names_)}
@@ -206,6 +282,8 @@ class GRUPredictor:
                    train=TrainConfig(**config["train"]), max_windows=config["max_windows"],
                    n_models=config.get("n_models", 1), dropout=config.get("dropout", 0.0),
                    skip=config.get("skip", "all"),  # folders from before 'skip': "all"
+                   mirror=config.get("mirror", False), loss_power=config.get("loss_power", 0.0),
+                   reference=config.get("reference", "diff"),  # before 'reference': "diff"
                    seed=config["seed"])
         self._validate()
         self.normalizer_ = Normalizer.from_json(stats["normalizer"])
@@ -239,6 +317,17 @@ def _usable(windows: Windows) -> np.ndarray:
         windows.history[:, -1, :2]).all(axis=1)
 
 
+def _reference_host(windows: Windows, reference: str) -> np.ndarray:
+    """(n, HORIZON, 2) host-frame positions [m] the network corrects: "diff"
+    (:func:`_constant_velocity_host`) or "cv" (:class:`~predictor.kinematic.ConstantVelocity`:
+    the speed and heading at t0, "diff" where that is not finite)."""
+    diff = _constant_velocity_host(windows)
+    if reference == "diff":
+        return diff
+    cv = np.stack(windows.host_frame(ConstantVelocity().predict(windows)), axis=-1)
+    return np.where(np.isfinite(cv).all(axis=(1, 2))[:, None, None], cv, diff)
+
+
 def _constant_velocity_host(windows: Windows) -> np.ndarray:
     """(n, HORIZON, 2) host-frame positions [m] extrapolating the last position difference
     (zero velocity where it is unknown): the reference the network corrects."""
@@ -247,9 +336,3 @@ def _constant_velocity_host(windows: Windows) -> np.ndarray:
     vel = np.nan_to_num(np.stack([hx[:, -1] - hx[:, -2], hy[:, -1] - hy[:, -2]], -1))
     k = np.arange(1, HORIZON + 1, dtype=float)[None, :, None]
     return last[:, None, :] + k * vel[:, None, :]
-
-
-def _targets(windows: Windows) -> np.ndarray:
-    """(n, HORIZON * 2) host-frame offsets [m] of the true future from the constant
-    velocity extrapolation, steps major."""
-    return (windows.future_host() - _constant_velocity_host(windows)).reshape(len(windows), -1)
