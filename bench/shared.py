@@ -8,8 +8,8 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:  # run as a script: make the packages importable
-    sys.path.insert(0, str(ROOT))
+if sys.path[0] != str(ROOT):  # run as a script: the packages come before bench/ (whose
+    sys.path.insert(0, str(ROOT))  # predictor.py would shadow the predictor package)
 
 
 def shared_dir() -> Path:

@@ -6,9 +6,11 @@ one seed and every baseline): the default synthetic set (seed 1), split 70/15/15
 scenario, ``paper`` and ``gru`` trained on the train split (or taken from the sweep's
 model cache, which ``v2v sweep`` shares), the test split's cut-ins sent as real BSMs over
 the SimPy channel without loss, decoded at the host, and every predictor run on the cutting-in
-vehicle's windows (stride 5 steps) in the host frame. Prints, per step, the P90 of the
-absolute longitudinal and lateral error of every model with scenario-bootstrap 95 %
-intervals, then the targets:
+vehicle's windows in the host frame: every 5 steps of its whole track (``all``), and
+every step around its cut-in (``cut_in``: the windows ``v2v evaluate --windows lane_change``
+takes, around the lane changes :func:`sim.events.find_lane_changes` marks). Prints, per
+set and step, the P90 of the absolute longitudinal and lateral error of every model with
+scenario-bootstrap 95 % intervals, then the targets:
 
 * ``paper`` beats ``kinematic`` (the paper's equation (1)) at every step, both axes;
 * the best learned model's lateral P90 at 1 s is at most 0.7x the best kinematic
@@ -48,8 +50,11 @@ def main() -> int:
     from sim.broadcast import broadcast
     from sim.reconstruct import host_view, reconstruct_all, scenario_key
     from sim.sweep import load_config
-    from sim.sweep.cells import _windows
+    from predictor import Windows
+    from sim.dataset import read_dataset
+    from sim.reconstruct import observed_values
     from sim.sweep.prepare import context, prepare
+    from sim.windows import event_windows, make_windows
 
     config = load_config(None, drop_rates=[0.0], seeds=[0], estimators=["zoh"],
                          predictors=list(LEARNED + KINEMATIC), sensor=args.sensor,
@@ -62,12 +67,23 @@ def main() -> int:
     receptions = [broadcast(sf, None, np.random.SeedSequence(
         0, spawn_key=(scenario_key(sf.scenario_id),)))[1] for sf in ctx.frames]
     view = host_view(ctx.frames, receptions, [sf.truth for sf in ctx.frames])
-    windows = _windows(ctx, view, reconstruct_all(view, ["zoh"])["zoh"])
+    values = reconstruct_all(view, ["zoh"])["zoh"]
+    events = event_windows(read_dataset(prepared.dataset).select(prepared.test_ids))
+    windows = Windows.concat([
+        make_windows(series, observed_values(series, view, values, i), targets="maneuver",
+                     stride_steps=config.stride_steps, events=events,
+                     context=ctx.needs_context) for i, series in enumerate(ctx.series)])
+    for name, part in (("all", windows), ("cut_in", windows.subset(windows.lane_change))):
+        report(ctx, part, name, args)
+    return 0
+
+
+def report(ctx, windows, name, args) -> None:
     preds = {name: p.predict(windows) for name, p in ctx.predictors.items()}
     table = score(preds, windows, n_boot=args.n_boot, seed=0).to_pylist()
     rows = {(r["model"], r["axis"], r["step"]): r for r in table}
-    print(f"{len(windows)} windows of {len(np.unique(windows.scenario_id))} held-out cut-in "
-          f"scenarios, ideal channel, sensor {args.sensor}; P90 |error| [m] per step")
+    print(f"\n{name}: {len(windows)} windows of {len(np.unique(windows.scenario_id))} held-out "
+          f"cut-in scenarios, ideal channel, sensor {args.sensor}; P90 |error| [m] per step")
     for axis in ("longitudinal", "lateral"):
         print(f"  {axis}:")
         print("    step " + "".join(f"{m:>9s}" for m in preds))
@@ -92,7 +108,6 @@ def main() -> int:
         "p90_abs_m"]
     print(f"target: best learned ({best_learned}) lateral P90 at 1 s / best kinematic "
           f"({best_kin}) = {ratio:.3f} (<= 0.7: {'met' if ratio <= 0.7 else 'NOT met'})")
-    return 0
 
 
 if __name__ == "__main__":
