@@ -24,6 +24,8 @@ modules' rollouts).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import torch
 
@@ -216,8 +218,12 @@ class PaperPredictor:
         # after its DELAY-step memory (those it predicts in closed loop)
         rnn_loss = (lambda m, seq: torch.mean(
             (m(seq[:, :, 1:])[:, DELAY - 1:] - seq[:, DELAY - 1:, 0]) ** 2))
+        # a sequence holds HORIZON + 1 scored steps: batches of as many scored steps as the
+        # one-step networks' (else it gets a tenth of their updates and stops unconverged)
+        rnn_config = config if config.batch_size <= 0 else dataclasses.replace(
+            config, batch_size=max(1, config.batch_size // (HORIZON + 1)))
         self.history_["rnn"] = fit_module(self.rnn_, rnn_loss, (seq_train,), (seq_val,),
-                                          generator=generator, config=config)
+                                          generator=generator, config=rnn_config)
         self._numpy = None
         return self
 

@@ -3,6 +3,7 @@ data: shapes, one-step training, closed loop, seeding, and a small end-to-end ru
 
 from __future__ import annotations
 
+import dataclasses
 import numpy as np
 import pytest
 import torch
@@ -198,3 +199,22 @@ def test_each_preprocessing_step_can_be_switched_off(pre, data):
     model = PaperPredictor(preprocessing=Preprocessing(**pre), train=FAST).fit(train, val)
     pred = model.predict(test)
     assert pred.shape == (len(test), HORIZON, 2) and np.isfinite(pred).all()
+
+
+def test_the_rnn_trains_on_batches_of_as_many_scored_steps_as_the_one_step_networks(
+        data, monkeypatch):
+    # an Elman training sequence is scored on HORIZON + 1 steps, a NAR/NARX sample on one
+    import predictor.paper as paper_module
+
+    seen = []
+    real = paper_module.fit_module
+
+    def spy(module, loss_fn, train, val, *, generator, config):
+        seen.append((type(module).__name__, config.batch_size))
+        return real(module, loss_fn, train, val, generator=generator, config=config)
+
+    monkeypatch.setattr(paper_module, "fit_module", spy)
+    config = dataclasses.replace(FAST, batch_size=220)
+    PaperPredictor(train=config).fit(data[0], data[1])
+    assert {b for name, b in seen if name != "ElmanRNN"} == {220}
+    assert [b for name, b in seen if name == "ElmanRNN"] == [220 // (HORIZON + 1)]
