@@ -4,6 +4,7 @@ data: shapes, one-step training, closed loop, seeding, and a small end-to-end ru
 from __future__ import annotations
 
 import dataclasses
+
 import numpy as np
 import pytest
 import torch
