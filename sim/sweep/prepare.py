@@ -176,9 +176,15 @@ def prepare(config: SweepConfig, *, log: Callable[[str], None] = print) -> Prepa
 
 
 def _training_windows(ds, config: SweepConfig, drop_aware: bool):
+    """The train and val windows, histories as received (the test scenarios are left out
+    before their BSMs are made: a scenario's split depends on its id only)."""
+    from predictor.split import split_by_scenario
     from sim.train import split_windows
 
-    return split_windows(ds, config.split_seed, histories="received", drop_aware=drop_aware,
+    ids = np.array(ds.scenario_ids, dtype=object)
+    masks = split_by_scenario(ids, seed=config.split_seed)
+    fit = ds.select(ids[masks["train"] | masks["val"]].tolist())
+    return split_windows(fit, config.split_seed, histories="received", drop_aware=drop_aware,
                          sensor=config.sensor, sensor_seed=config.data_seed)
 
 
