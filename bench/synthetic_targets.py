@@ -48,7 +48,8 @@ def main() -> int:
     args = parser.parse_args()
 
     from sim.broadcast import broadcast
-    from sim.reconstruct import host_view, reconstruct_all, scenario_key
+    from sim.dataset import scenario_key
+    from sim.reconstruct import host_view, reconstruct_all
     from sim.sweep import load_config
     from predictor import Windows
     from sim.dataset import read_dataset

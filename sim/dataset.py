@@ -13,6 +13,7 @@ same bytes, so a seeded generator's output can be compared file for file.
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +26,7 @@ import pyarrow.parquet as pq
 __all__ = [
     "SCHEMA_VERSION", "TRAJECTORY_SCHEMA", "SCENARIO_SCHEMA", "ROLES", "PHASES",
     "SCENARIO_KINDS", "Dataset", "DatasetError", "read_dataset", "write_dataset",
+    "scenario_key",
 ]
 
 SCHEMA_VERSION = 1
@@ -73,6 +75,13 @@ SCENARIO_SCHEMA = pa.schema([
     pa.field("params_json", pa.string()),                   # generator parameters, JSON
 ], metadata={"v2vsim.schema_version": str(SCHEMA_VERSION)})
 """Columns of ``scenarios.parquet``."""
+
+
+def scenario_key(scenario_id: str) -> int:
+    """A stable 63-bit number of a scenario id: the spawn key of its seed streams (channel,
+    sensors, drop-aware draws), so a scenario's random draws never depend on the others."""
+    return int.from_bytes(hashlib.blake2b(scenario_id.encode(), digest_size=8).digest(),
+                          "big") >> 1
 
 
 class DatasetError(ValueError):

@@ -22,7 +22,7 @@ import numpy as np
 
 from predictor import Windows
 
-from .dataset import Dataset
+from .dataset import Dataset, scenario_key
 
 __all__ = ["RATES", "MODELS", "ESTIMATORS", "draws", "drop_aware_windows", "received_windows"]
 
@@ -44,8 +44,6 @@ def _spec(family: str, burst: float | None, rate: float) -> str:
 
 def draws(scenario_id: str, seed: int) -> tuple[str, str]:
     """(drop spec, estimator) of one scenario: a function of the seed and its id only."""
-    from .reconstruct import scenario_key
-
     rng = np.random.default_rng([seed, scenario_key(scenario_id)])
     while True:
         rate = RATES[rng.integers(len(RATES))]
@@ -61,7 +59,7 @@ def drop_aware_windows(ds: Dataset, scenario_ids, *, seed: int = 0, sensor=None,
     module docstring), the senders measuring with ``sensor`` (:mod:`sim.sensors`, seeded
     by ``sensor_seed``); ``window_args`` go to :func:`sim.windows.make_windows`."""
     from .broadcast import broadcast, scenario_frames
-    from .reconstruct import host_view, observed_values, reconstruct_all, scenario_key
+    from .reconstruct import host_view, observed_values, reconstruct_all
     from .windows import make_windows, scenario_series
 
     part = ds.select(scenario_ids)
@@ -98,6 +96,7 @@ def received_windows(ds: Dataset, scenario_ids, *, sensor=None, sensor_seed: int
     against the channel and the estimators). ``window_args`` go to
     :func:`sim.windows.make_windows`."""
     from .broadcast import scenario_frames
+    from .reconstruct import observed_series
     from .windows import make_windows, scenario_series
 
     part = ds.select(scenario_ids)
@@ -106,14 +105,9 @@ def received_windows(ds: Dataset, scenario_ids, *, sensor=None, sensor_seed: int
     parts = []
     for series in scenario_series(part):
         sf = frames[series.scenario_id]
-        observed = series.values.copy()
-        offset = int(round(series.t_s[0] / 0.1))
-        n = observed.shape[1]
-        for row, vid in enumerate(series.vehicle_ids.tolist()):
-            if vid != series.host_id:
-                k = int(np.searchsorted(sf.vehicle_ids, vid))
-                observed[row] = sf.decoded[k, offset:offset + n]
-        w = make_windows(series, observed, **window_args)
+        heard = sf.vehicle_ids != series.host_id
+        w = make_windows(series, observed_series(series, sf.vehicle_ids[heard],
+                                                 sf.decoded[heard]), **window_args)
         if len(w):
             parts.append(w)
     return Windows.concat(parts)

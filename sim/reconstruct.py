@@ -15,7 +15,6 @@ an estimate (after the first frame heard): positions as the 2-D distance [m] (si
 
 from __future__ import annotations
 
-import hashlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -28,9 +27,11 @@ from predictor import DT_S, INDEX, SIGNALS
 from predictor.estimators import Received, parse_estimator, reconstruct
 
 from .broadcast import Receptions, ScenarioFrames, broadcast
+from .dataset import scenario_key
 
 __all__ = ["ERROR_SCHEMA", "ERROR_SIGNALS", "HostView", "host_view", "receive_all",
            "reconstruct_all", "errors_table", "signal_errors", "scenario_key", "deadline_s",
+           "observed_series",
            "DEFAULT_ESTIMATORS", "ReconstructionRun", "run", "example_row", "plot_example",
            "observed_values"]
 
@@ -74,12 +75,6 @@ class HostView:
     truth: np.ndarray
     scenario_index: np.ndarray
     senders: np.ndarray
-
-
-def scenario_key(scenario_id: str) -> int:
-    """A stable 63-bit number of a scenario id (its seed stream's spawn key)."""
-    return int.from_bytes(hashlib.blake2b(scenario_id.encode(), digest_size=8).digest(),
-                          "big") >> 1
 
 
 def deadline_s(latency: LatencyModel = LatencyModel(), jitter_s: float = 0.001) -> float:
@@ -254,10 +249,17 @@ def observed_values(series, view: HostView, values: np.ndarray, index: int) -> n
     of ``series`` (a :class:`sim.windows.ScenarioSeries` of that scenario): its own truth
     for the host (and any vehicle it never heard of), the reconstruction ``values`` (rows
     of ``view``) for the others. Shape of ``series.values``."""
+    rows = np.flatnonzero(view.scenario_index == index)
+    return observed_series(series, view.senders[rows], values[rows])
+
+
+def observed_series(series, senders, values: np.ndarray) -> np.ndarray:
+    """``series.values`` (its truth) with the rows of ``senders`` replaced by ``values``
+    (one (n_steps, len(SIGNALS)) series per sender on the grid from 0, cut to the series'
+    own time span)."""
     observed = series.values.copy()
     offset = int(round(series.t_s[0] / DT_S))
     n = observed.shape[1]
-    for row in np.flatnonzero(view.scenario_index == index).tolist():
-        vrow = series.row_of(int(view.senders[row]))
-        observed[vrow] = values[row, offset:offset + n]
+    for sender, own in zip(np.asarray(senders).tolist(), values):
+        observed[series.row_of(int(sender))] = own[offset:offset + n]
     return observed

@@ -22,7 +22,6 @@ model: values as recorded, accuracy unavailable), ``perfect`` (the truth, accura
 
 from __future__ import annotations
 
-import hashlib
 import math
 from dataclasses import dataclass
 
@@ -140,7 +139,7 @@ def gauss_markov(draws: np.ndarray, sigma: float, tau_s: float, dt_s: float) -> 
 
 def sensor_rng(seed: int, scenario_id: str, vehicle_id: int) -> np.random.Generator:
     """The generator of vehicle `vehicle_id`'s sensor errors in `scenario_id`."""
-    key = int.from_bytes(hashlib.blake2b(scenario_id.encode(), digest_size=8).digest(),
-                         "big") >> 1
+    from .dataset import scenario_key
+
     return np.random.Generator(np.random.PCG64(
-        np.random.SeedSequence(seed, spawn_key=(key, int(vehicle_id)))))
+        np.random.SeedSequence(seed, spawn_key=(scenario_key(scenario_id), int(vehicle_id)))))

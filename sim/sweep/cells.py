@@ -105,7 +105,8 @@ def run_unit(ctx: Context, unit: Unit) -> tuple[pa.Table, dict[str, float]]:
 def _compute(ctx: Context, unit: Unit) -> tuple[pa.Table, dict[str, float]]:
     from predictor.metrics import score
     from sim.broadcast import broadcast
-    from sim.reconstruct import host_view, reconstruct_all, scenario_key
+    from sim.dataset import scenario_key
+    from sim.reconstruct import host_view, reconstruct_all
 
     times = dict.fromkeys(STAGES, 0.0)
     clock = time.perf_counter()
