@@ -47,6 +47,15 @@ def main() -> int:
     parser.add_argument("--n-boot", type=int, default=200)
     args = parser.parse_args()
 
+    ctx, windows = held_out(args)
+    for name, part in (("all", windows), ("cut_in", windows.subset(windows.lane_change))):
+        report(ctx, part, name, args)
+    return 0
+
+
+def held_out(args, predictors=LEARNED + KINEMATIC):
+    """The sweep context (learned models trained or taken from the cache) and the test
+    split's windows, histories as the host decodes them over an ideal channel."""
     from sim.broadcast import broadcast
     from sim.dataset import scenario_key
     from sim.reconstruct import host_view, reconstruct_all
@@ -58,7 +67,7 @@ def main() -> int:
     from sim.windows import event_windows, make_windows
 
     config = load_config(None, drop_rates=[0.0], seeds=[0], estimators=["zoh"],
-                         predictors=list(LEARNED + KINEMATIC), sensor=args.sensor,
+                         predictors=list(predictors), sensor=args.sensor,
                          cache=args.cache)
     started = time.perf_counter()
     prepared = prepare(config)
@@ -74,9 +83,7 @@ def main() -> int:
         make_windows(series, observed_values(series, view, values, i), targets="maneuver",
                      stride_steps=config.stride_steps, events=events,
                      context=ctx.needs_context) for i, series in enumerate(ctx.series)])
-    for name, part in (("all", windows), ("cut_in", windows.subset(windows.lane_change))):
-        report(ctx, part, name, args)
-    return 0
+    return ctx, windows
 
 
 def report(ctx, windows, name, args) -> None:
@@ -84,13 +91,13 @@ def report(ctx, windows, name, args) -> None:
     table = score(preds, windows, n_boot=args.n_boot, seed=0).to_pylist()
     rows = {(r["model"], r["axis"], r["step"]): r for r in table}
     print(f"\n{name}: {len(windows)} windows of {len(np.unique(windows.scenario_id))} held-out "
-          f"cut-in scenarios, ideal channel, sensor {args.sensor}; P90 |error| [m] per step")
+          f"cut-in scenarios, ideal channel, sensor {args.sensor}; P90 |error| [mm] per step")
     for axis in ("longitudinal", "lateral"):
         print(f"  {axis}:")
-        print("    step " + "".join(f"{m:>9s}" for m in preds))
+        print("    step " + "".join(f"{m:>10s}" for m in preds))
         for step in range(1, 11):
-            print(f"    {step:4d} " + "".join(f"{rows[(m, axis, step)]['p90_abs_m']:9.3f}"
-                                          for m in preds))
+            print(f"    {step:4d} " + "".join(
+                f"{rows[(m, axis, step)]['p90_abs_m'] * 1e3:10.1f}" for m in preds))
     at_1s = {(m, axis): rows[(m, axis, 10)] for m in preds for axis in ("longitudinal",
                                                                        "lateral")}
     print("  at 1 s with 95 % intervals:")

@@ -34,11 +34,12 @@ class TrainConfig:
     batch_size: int = 0
     weight_decay: float = 0.0
     min_delta: float = 1e-4
+    lr_drops: int = 0
 
     def __post_init__(self) -> None:
         checks = {"lr": (float, 0, False), "max_epochs": (int, 1, True), "patience": (int, 1, True),
                   "batch_size": (int, 0, True), "weight_decay": (float, 0, True),
-                  "min_delta": (float, 0, True)}
+                  "min_delta": (float, 0, True), "lr_drops": (int, 0, True)}
         for name, (kind, low, closed) in checks.items():
             value = getattr(self, name)
             ok = (isinstance(value, (int, float) if kind is float else int)
@@ -56,13 +57,14 @@ class TrainConfig:
 
 @dataclass(frozen=True)
 class TrainResult:
-    """What a training run did: epochs run, the epoch whose weights were kept, and its
-    training and validation losses."""
+    """What a training run did: epochs run, the epoch whose weights were kept, its
+    training and validation losses, and how many times the learning rate was divided."""
 
     epochs: int
     best_epoch: int
     train_loss: float
     val_loss: float
+    lr_drops: int = 0
 
 
 def fit_module(module: nn.Module, loss_fn: Callable[..., torch.Tensor],
@@ -84,7 +86,7 @@ def fit_module(module: nn.Module, loss_fn: Callable[..., torch.Tensor],
     batch = n if config.batch_size <= 0 else min(config.batch_size, n)
     best = (math.inf, -1, math.inf)
     best_state = {k: v.detach().clone() for k, v in module.state_dict().items()}
-    waited, epoch = 0, 0
+    waited, epoch, drops = 0, 0, 0
     for epoch in range(1, config.max_epochs + 1):
         module.train()
         order = torch.randperm(n, generator=generator) if batch < n else None
@@ -112,7 +114,13 @@ def fit_module(module: nn.Module, loss_fn: Callable[..., torch.Tensor],
         else:
             waited += 1
             if waited >= config.patience:
-                break
+                if drops == config.lr_drops:
+                    break
+                drops, waited = drops + 1, 0
+                module.load_state_dict(best_state)
+                for group in optimiser.param_groups:
+                    group["lr"] /= 10
     module.load_state_dict(best_state)
     module.eval()
-    return TrainResult(epochs=epoch, best_epoch=best[1], train_loss=best[2], val_loss=best[0])
+    return TrainResult(epochs=epoch, best_epoch=best[1], train_loss=best[2], val_loss=best[0],
+                       lr_drops=drops)

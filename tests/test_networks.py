@@ -91,6 +91,33 @@ def test_early_stopping_restores_the_best_epoch():
         assert float(loss(net, torch_x, noise)) == pytest.approx(result.val_loss, rel=1e-5)
 
 
+def test_learning_rate_drops_refine_a_fit_that_adam_step_noise_stalls():
+    # a linear target fitted with a large Adam step stalls at the step noise; dividing the
+    # rate by 10 twice on the stalls goes on from the best weights and fits far closer
+    rng = np.random.default_rng(1)
+    x = torch.tensor(rng.uniform(-1, 1, (2500, 15)), dtype=torch.float32)
+    y = x @ torch.tensor(rng.uniform(-0.1, 0.1, 15), dtype=torch.float32)
+    loss = (lambda m, p, t: torch.mean((m(p) - t) ** 2))
+    results = {}
+    for drops in (0, 2):
+        net = init_parameters(NAR(15, 20), _gen())
+        results[drops] = fit_module(net, loss, (x[:2000], y[:2000]), (x[2000:], y[2000:]),
+                                    generator=_gen(), config=TrainConfig(
+                                        lr=0.05, max_epochs=400, patience=5, batch_size=100,
+                                        lr_drops=drops))
+        with torch.no_grad():  # the best epoch's weights are the ones left in the module
+            assert float(loss(net, x[2000:], y[2000:])) == pytest.approx(results[drops].val_loss,
+                                                                       rel=1e-5)
+    assert results[2].lr_drops == 2 and results[0].lr_drops == 0
+    assert results[2].epochs > results[0].epochs
+    assert results[2].val_loss < 0.2 * results[0].val_loss, results
+
+
+def test_lr_drops_must_be_a_count():
+    with pytest.raises(ConfigError, match="'lr_drops' parameter of TrainConfig.*Got -1"):
+        TrainConfig(lr_drops=-1)
+
+
 @pytest.mark.parametrize("net, args", [
     (NAR(15, 20), lambda n: (torch.randn(n, 15, generator=_gen(3)),)),
     (NARX(4, 15, 15, 20), lambda n: (torch.randn(n, 15, generator=_gen(3)),
