@@ -5,9 +5,10 @@ channel, and what the host received, decoded (the front half of every sweep cell
 slot ``k`` carries the vehicle's state at ``t_s = k * DT_S`` as its sensors measure it
 (:mod:`sim.sensors`: the truth itself unless a sensor model is given; secMark is that time,
 msgCnt ``k mod 128``, TemporaryID the vehicle id), encoded
-with the vectorised :func:`j2735.batch.encode_part_i_batch`, and decodes every frame with
-:func:`j2735.decode` (the receiver's view: quantised to the J2735 resolutions, positions
-back to the scenario's local ENU frame with pyproj). The frames do not depend on the
+with the vectorised :func:`j2735.batch.encode_part_i_batch`, and decodes every frame as
+:func:`j2735.decode` does (the receiver's view: quantised to the J2735 resolutions, positions
+back to the scenario's local ENU frame with pyproj), all at once with
+:func:`j2735.batch.decode_part_i_columns`. The frames do not depend on the
 channel, so a sweep encodes and decodes each scenario once.
 
 :func:`broadcast` runs :func:`channel.simulate` with those frames (each radio sends slot
@@ -31,7 +32,7 @@ import pyarrow.compute as pc
 
 import j2735
 from channel import LatencyModel, ReceptionLog, simulate
-from j2735.batch import encode_part_i_batch
+from j2735.batch import decode_part_i_columns, encode_part_i_batch
 from predictor.signals import DT_S, INDEX, SIGNALS
 
 from .dataset import Dataset
@@ -50,11 +51,12 @@ _COLUMNS = {
     "yaw_rate_dps": "yaw_rate_dps", "width_m": "width_m", "length_m": "length_m",
 }
 #: Decoded BSM values -> signals (positions are converted from lat/lon separately).
-_DECODED = (("speed_mps", lambda b: b.speed_mps), ("heading_deg", lambda b: b.heading_deg),
-            ("steering_wheel_deg", lambda b: b.steering_wheel_angle_deg),
-            ("yaw_rate_dps", lambda b: b.accel.yaw_rate_dps),
-            ("accel_lon_mps2", lambda b: b.accel.lon_mps2),
-            ("accel_lat_mps2", lambda b: b.accel.lat_mps2))
+_DECODED = (("speed_mps", "speed_mps"), ("heading_deg", "heading_deg"),
+            ("steering_wheel_deg", "steering_wheel_angle_deg"),
+            ("yaw_rate_dps", "yaw_rate_dps"), ("accel_lon_mps2", "lon_mps2"),
+            ("accel_lat_mps2", "lat_mps2"))
+"""Signals of the decoded series and the :func:`j2735.batch.decode_part_i_columns` column
+each comes from."""
 
 
 class BroadcastError(ValueError):
@@ -281,23 +283,19 @@ def _measure(si: dict[str, np.ndarray], sensor: SensorNoise, rng: np.random.Gene
 def _decode_into(encoded: list[bytes], k: np.ndarray, out: np.ndarray, marks: np.ndarray,
                  sigma: np.ndarray, frame: LocalFrame) -> None:
     """Decode ``encoded`` (slots ``k``) into ``out`` (n_steps, len(SIGNALS)), ``marks`` and
-    ``sigma`` (the stated semi-major accuracy [m])."""
-    bsms = [j2735.decode(data) for data in encoded]
-    lat = np.array([b.lat_deg for b in bsms], dtype=float)
-    lon = np.array([b.lon_deg for b in bsms], dtype=float)
+    ``sigma`` (the stated semi-major accuracy [m]): :func:`j2735.decode`'s values, all
+    frames at once (:func:`j2735.batch.decode_part_i_columns`)."""
+    cols = decode_part_i_columns(encoded)
     # the BSM's elevation where it has one, else the origin's height (NGSIM has none): a
     # point 250 m off in height sits ~4 cm off in east/north 1 km from the origin
-    height = np.array([frame.origin.height_m if b.elevation_m is None else b.elevation_m
-                       for b in bsms], dtype=float)
-    east, north, _ = frame.to_enu(lat, lon, height)
+    height = np.where(np.isnan(cols["elevation_m"]), frame.origin.height_m, cols["elevation_m"])
+    east, north, _ = frame.to_enu(cols["lat_deg"], cols["lon_deg"], height)
     out[k, INDEX["x_m"]] = east
     out[k, INDEX["y_m"]] = north
-    for name, get in _DECODED:
-        out[k, INDEX[name]] = np.array([np.nan if get(b) is None else get(b) for b in bsms],
-                                       dtype=float)
-    marks[k] = [b.sec_mark_ms for b in bsms]
-    sigma[k] = [np.nan if b.accuracy.semi_major_m is None else b.accuracy.semi_major_m
-                for b in bsms]
+    for name, column in _DECODED:
+        out[k, INDEX[name]] = cols[column]
+    marks[k] = cols["sec_mark_ms"]
+    sigma[k] = cols["semi_major_m"]
 
 
 def scenario_frames(ds: Dataset, *, epoch_s: float = 0.0, scenario_ids=None,

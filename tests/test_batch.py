@@ -434,3 +434,82 @@ def test_one_message_fast_path_equals_encode_on_generated(messages):
 
     for message in messages:
         assert encode_part_i(message) == j2735.encode(message)
+
+
+# ================================================================================= decoding
+def _same_columns(got: dict, expected: dict) -> None:
+    assert list(got) == list(B.SI_COLUMNS) and set(expected) == set(got)
+    for name in B.SI_COLUMNS:
+        g, e = got[name], expected[name]
+        if isinstance(e, np.ndarray):
+            assert isinstance(g, np.ndarray) and g.dtype == e.dtype, name
+            assert np.array_equal(g, e, equal_nan=e.dtype.kind == "f"), name
+            # the same doubles, not merely equal ones (-0.0 vs 0.0)
+            assert np.array_equal(np.signbit(g), np.signbit(e)), name
+        else:
+            assert list(g) == list(e), name
+
+
+def _decoded_columns(frames):
+    return B.part_i_columns([j2735.decode(f) for f in frames])
+
+
+@SETTINGS
+@given(st.lists(_message(), min_size=1, max_size=25))
+def test_batch_decode_equals_decode_on_generated_messages(messages):
+    frames = [j2735.encode(m) for m in messages]
+    _same_columns(B.decode_part_i_columns(frames), _decoded_columns(frames))
+
+
+@SETTINGS
+@given(st.lists(_raw_core(), min_size=1, max_size=40))
+def test_batch_decode_equals_decode_on_every_count(flats):
+    # every count of every field, sentinels and aliases included
+    frames = B.encode_raw_core_batch(_as_columns(flats, 0))
+    _same_columns(B.decode_part_i_columns(frames), _decoded_columns(frames))
+
+
+def test_batch_decode_unpacks_fixed_frames_without_the_general_decoder(conformance_dir,
+                                                                       monkeypatch):
+    frames = _part_i_only(conformance_dir)
+    expected = _decoded_columns(frames)
+
+    def refuse(data):
+        raise AssertionError("the general decoder was called for a fixed-layout frame")
+
+    monkeypatch.setattr(B, "decode_raw", refuse)
+    _same_columns(B.decode_part_i_columns(frames), expected)
+
+
+def test_batch_decode_takes_other_layouts_through_decode(conformance_dir):
+    with open(conformance_dir / "bsm_vectors.jsonl", encoding="utf-8") as stream:
+        frames = [bytes.fromhex(json.loads(line)["hex"]) for line in stream]
+    assert any(len(f) != B.FRAME_BYTES for f in frames)
+    _same_columns(B.decode_part_i_columns(frames), _decoded_columns(frames))
+
+
+@settings(max_examples=200, deadline=None)
+@given(_message(), st.integers(0, 8 * B.FRAME_BYTES - 1))
+def test_batch_decode_of_a_bit_flipped_frame_is_decodes_answer(message, bit):
+    # a flip in the header, the presence bits, the padding or a field: the same values as
+    # j2735.decode, or the same refusal
+    good = j2735.encode(message)
+    bad = bytearray(good)
+    bad[bit // 8] ^= 0x80 >> (bit % 8)
+    frames = [good, bytes(bad)]
+    try:
+        expected = _decoded_columns(frames)
+    except j2735.J2735DecodeError as exc:
+        with pytest.raises(j2735.J2735DecodeError) as caught:
+            B.decode_part_i_columns(frames)
+        assert str(caught.value) == f"{exc} (at index 1)"
+        assert caught.value.field == exc.field
+    else:
+        _same_columns(B.decode_part_i_columns(frames), expected)
+
+
+def test_batch_decode_of_nothing_and_of_garbage():
+    _same_columns(B.decode_part_i_columns([]), B.part_i_columns([]))
+    good = j2735.encode(BASE)
+    with pytest.raises(j2735.J2735DecodeError, match=r"\(at index 2\)$"):
+        B.decode_part_i_columns([good, good, good[:17]])
