@@ -15,9 +15,14 @@ kinematic model (equation (1)). Rows:
 * ``+ speed x sin(heading - host heading)``: the lateral rate the kinematic model
   integrates (speed and the heading as values: neither reaches the paper's RNN).
 
+``--mlp`` adds, for the lateral, a far larger nonlinear reading of the same inputs: a
+two-layer tanh MLP of 128 units each (about 100x the RNN's weights; Adam, early stopping,
+two learning-rate drops, seeded), on the RNN's inputs and on them plus the speed and the
+relative heading as values (a few minutes).
+
 Usage::
 
-    python bench/paper_inputs.py [--cache ~/.cache/v2vsim] [--deadband on|off]
+    python bench/paper_inputs.py [--cache ~/.cache/v2vsim] [--deadband on|off] [--mlp]
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--cache", default="~/.cache/v2vsim", help="data and model cache")
     parser.add_argument("--deadband", choices=("on", "off"), default="on")
+    parser.add_argument("--mlp", action="store_true", help="also a 2 x 128 tanh MLP (lateral)")
     args = parser.parse_args()
     args.sensor = "none"
 
@@ -49,14 +55,16 @@ def main() -> int:
     train = fit.subset(split["train"])
     pre = Preprocessing(deadband=args.deadband == "on")
 
-    def inputs(w, own, exog, rate):
+    def inputs(w, own, exog, extra=None):
         f = features(raw_series(w, True), pre)
         cols = [COLUMNS.index(own)] + [COLUMNS.index(s) for s in exog]
         x = [f[:, :DELAY, cols].reshape(len(w), -1)]
-        if rate:
-            rel = np.radians(wrap(w.host_pose[:, None, 2] - w.history[:, 1:, INDEX["heading_deg"]],
-                                  360.0))
-            x.append(w.history[:, 1:, INDEX["speed_mps"]] * np.sin(rel) * 0.1)
+        rel = wrap(w.host_pose[:, None, 2] - w.history[:, 1:, INDEX["heading_deg"]], 360.0)
+        speed = w.history[:, 1:, INDEX["speed_mps"]]
+        if extra == "rate":
+            x.append(speed * np.sin(np.radians(rel)) * 0.1)
+        elif extra == "levels":
+            x += [rel, speed]
         x = np.concatenate(x + [np.ones((len(w), 1))], axis=1)
         return x, f[:, DELAY, COLUMNS.index(own)]
 
@@ -66,16 +74,51 @@ def main() -> int:
           f"lateral {np.percentile(kin[:, 1], 90) * 1e3:.2f})")
     for axis, own, exog in (("longitudinal", "x_host_m", NARX_EXOG),
                             ("lateral", "y_host_m", RNN_EXOG)):
-        rows = [("own", (), False), ("paper inputs", exog, False)]
+        rows = [("own", (), None), ("paper inputs", exog, None)]
         if axis == "lateral":
-            rows.append(("paper inputs + speed x sin(heading - host heading)", exog, True))
-        for label, names, rate in rows:
-            x, y = inputs(train, own, names, rate)
+            rows.append(("paper inputs + speed x sin(heading - host heading)", exog, "rate"))
+        for label, names, extra in rows:
+            x, y = inputs(train, own, names, extra)
             coef = np.linalg.lstsq(x, y, rcond=None)[0]
-            xt, yt = inputs(test, own, names, rate)
+            xt, yt = inputs(test, own, names, extra)
             p90 = np.percentile(np.abs(xt @ coef - yt), 90) * 1e3
-            print(f"  {axis:12s} {label:52s} {p90:6.2f}")
+            print(f"  {axis:12s} {label:52s} {p90:6.2f}", flush=True)
+    if args.mlp:
+        val = fit.subset(split["val"])
+        for label, extra in (("MLP 2x128, paper inputs", None),
+                             ("MLP 2x128, paper inputs + speed, relative heading", "levels")):
+            sets = [inputs(w, "y_host_m", RNN_EXOG, extra) for w in (train, val, test)]
+            p90 = _mlp_p90(*sets) * 1e3
+            print(f"  {'lateral':12s} {label:52s} {p90:6.2f}", flush=True)
     return 0
+
+
+def _mlp_p90(train, val, test) -> float:
+    """Step-1 P90 |error| [m] of a seeded 2 x 128 tanh MLP fitted on (x, y) ``train``,
+    early-stopped on ``val``, scored on ``test``."""
+    import torch
+
+    from predictor import TrainConfig
+    from predictor.networks import init_parameters
+    from predictor.preprocess import Normalizer
+    from predictor.training import fit_module
+
+    nx, ny = Normalizer().fit(train[0]), Normalizer().fit(train[1][:, None])
+    t32 = (lambda a: torch.tensor(a, dtype=torch.float32))
+    x, xv, xt = (t32(nx.transform(part[0])) for part in (train, val, test))
+    y, yv = (t32(ny.transform(part[1][:, None])[:, 0]) for part in (train, val))
+    generator = torch.Generator().manual_seed(0)
+    width = x.shape[1]
+    net = torch.nn.Sequential(torch.nn.Linear(width, 128), torch.nn.Tanh(),
+                              torch.nn.Linear(128, 128), torch.nn.Tanh(), torch.nn.Linear(128, 1))
+    init_parameters(net, generator)
+    loss = (lambda m, a, b: torch.mean((m(a)[:, 0] - b) ** 2))
+    fit_module(net, loss, (x, y), (xv, yv), generator=generator,
+               config=TrainConfig(lr=3e-3, max_epochs=150, patience=8, batch_size=1024,
+                                  lr_drops=2))
+    with torch.no_grad():
+        pred = ny.inverse(net(xt).numpy())[:, 0]
+    return float(np.percentile(np.abs(pred - test[1]), 90))
 
 
 if __name__ == "__main__":
