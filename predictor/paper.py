@@ -20,7 +20,7 @@ Training is one step ahead on the history and the true future of every training 
 series and past outputs) and run in closed loop on the NAR predictions. The default
 trainer: Adam on batches of 4096, early stopping on the validation split, the learning rate
 divided by 10 twice when the validation loss stalls (the first steps need millimetre
-precision on differences of metres), at most 200 epochs. Inference is one batched numpy
+precision on differences of metres), at most 120 epochs. Inference is one batched numpy
 pass (:meth:`PaperPredictor._closed_loop_numpy`, checked against the torch modules'
 rollouts).
 """
@@ -143,7 +143,7 @@ class PaperPredictor:
         return Preprocessing() if self.preprocessing is None else self.preprocessing
 
     def _train_config(self) -> TrainConfig:
-        return TrainConfig(lr=1e-2, max_epochs=200, patience=6, batch_size=4096, lr_drops=2) \
+        return TrainConfig(lr=1e-2, max_epochs=120, patience=6, batch_size=4096, lr_drops=2) \
             if self.train is None else self.train
 
     def _validate(self) -> None:
