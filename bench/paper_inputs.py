@@ -55,39 +55,45 @@ def main() -> int:
     train = fit.subset(split["train"])
     pre = Preprocessing(deadband=args.deadband == "on")
 
-    def inputs(w, own, exog, extra=None):
-        f = features(raw_series(w, True), pre)
-        cols = [COLUMNS.index(own)] + [COLUMNS.index(s) for s in exog]
-        x = [f[:, :DELAY, cols].reshape(len(w), -1)]
+    def prepared(w):
+        """The paper's features of ``w``, its heading relative to the host's [deg] and its
+        speed [m/s] (each sample after the first): computed once per window set."""
         rel = wrap(w.host_pose[:, None, 2] - w.history[:, 1:, INDEX["heading_deg"]], 360.0)
-        speed = w.history[:, 1:, INDEX["speed_mps"]]
+        return features(raw_series(w, True), pre), rel, w.history[:, 1:, INDEX["speed_mps"]]
+
+    def inputs(part, own, exog, extra=None):
+        f, rel, speed = part
+        cols = [COLUMNS.index(own)] + [COLUMNS.index(s) for s in exog]
+        x = [f[:, :DELAY, cols].reshape(len(f), -1)]
         if extra == "rate":
             x.append(speed * np.sin(np.radians(rel)) * 0.1)
         elif extra == "levels":
             x += [rel, speed]
-        x = np.concatenate(x + [np.ones((len(w), 1))], axis=1)
+        x = np.concatenate(x + [np.ones((len(f), 1))], axis=1)
         return x, f[:, DELAY, COLUMNS.index(own)]
 
     kin = np.abs(errors_host(Kinematic().predict(test), test))[:, 0]
     print(f"\n{len(test)} held-out cut-in windows, dead band {args.deadband}; step-1 P90 "
           f"|error| [mm] (kinematic: longitudinal {np.percentile(kin[:, 0], 90) * 1e3:.2f}, "
           f"lateral {np.percentile(kin[:, 1], 90) * 1e3:.2f})")
+    train_in, test_in = prepared(train), prepared(test)
     for axis, own, exog in (("longitudinal", "x_host_m", NARX_EXOG),
                             ("lateral", "y_host_m", RNN_EXOG)):
         rows = [("own", (), None), ("paper inputs", exog, None)]
         if axis == "lateral":
             rows.append(("paper inputs + speed x sin(heading - host heading)", exog, "rate"))
         for label, names, extra in rows:
-            x, y = inputs(train, own, names, extra)
+            x, y = inputs(train_in, own, names, extra)
             coef = np.linalg.lstsq(x, y, rcond=None)[0]
-            xt, yt = inputs(test, own, names, extra)
+            xt, yt = inputs(test_in, own, names, extra)
             p90 = np.percentile(np.abs(xt @ coef - yt), 90) * 1e3
             print(f"  {axis:12s} {label:52s} {p90:6.2f}", flush=True)
     if args.mlp:
-        val = fit.subset(split["val"])
+        val_in = prepared(fit.subset(split["val"]))
         for label, extra in (("MLP 2x128, paper inputs", None),
                              ("MLP 2x128, paper inputs + speed, relative heading", "levels")):
-            sets = [inputs(w, "y_host_m", RNN_EXOG, extra) for w in (train, val, test)]
+            sets = [inputs(part, "y_host_m", RNN_EXOG, extra)
+                    for part in (train_in, val_in, test_in)]
             p90 = _mlp_p90(*sets) * 1e3
             print(f"  {'lateral':12s} {label:52s} {p90:6.2f}", flush=True)
     return 0
