@@ -3,8 +3,8 @@ cut-ins over an ideal channel (issue 6's first target).
 
 The sweep's own pipeline (``sim.sweep``, the default configuration but for a 0 % drop rate,
 one seed and every baseline): the default synthetic set (seed 1), split 70/15/15 by
-scenario, ``paper`` and ``gru`` trained on the train split (or taken from the sweep's
-model cache, which ``v2v sweep`` shares), the test split's cut-ins sent as real BSMs over
+scenario, ``paper``, ``paper-residual`` and ``gru`` trained on the train split (or taken
+from the sweep's model cache, which ``v2v sweep`` shares), the test split's cut-ins sent as real BSMs over
 the SimPy channel without loss, decoded at the host, and every predictor run on the cutting-in
 vehicle's windows in the host frame: every 5 steps of its whole track (``all``), and
 every step around its cut-in (``cut_in``: the windows ``v2v evaluate --windows lane_change``
@@ -12,7 +12,9 @@ takes, around the lane changes :func:`sim.events.find_lane_changes` marks). Prin
 set and step, the P90 of the absolute longitudinal and lateral error of every model with
 scenario-bootstrap 95 % intervals, then the targets:
 
-* ``paper`` beats ``kinematic`` (the paper's equation (1)) at every step, both axes;
+* ``paper`` beats ``kinematic`` (the paper's equation (1)) at every step, both axes (and
+  the same for ``paper-residual``, the paper's framework with the lateral dead-reckoning
+  residual as its RNN's fourth input, :class:`predictor.paper.PaperResidualPredictor`);
 * the best learned model's lateral P90 at 1 s is at most 0.7x the best kinematic
   baseline's (kinematic, cv, ca, ctrv, ctra).
 
@@ -36,7 +38,7 @@ import numpy as np  # noqa: E402
 from predictor import score  # noqa: E402
 from predictor.kinematic import BASELINES  # noqa: E402
 
-LEARNED = ("paper", "gru")
+LEARNED = ("paper", "paper-residual", "gru")
 KINEMATIC = tuple(m.name for m in BASELINES)
 
 
@@ -94,22 +96,22 @@ def report(ctx, windows, name, args) -> None:
           f"cut-in scenarios, ideal channel, sensor {args.sensor}; P90 |error| [mm] per step")
     for axis in ("longitudinal", "lateral"):
         print(f"  {axis}:")
-        print("    step " + "".join(f"{m:>10s}" for m in preds))
+        print("    step " + "".join(f"{m:>15s}" for m in preds))
         for step in range(1, 11):
             print(f"    {step:4d} " + "".join(
-                f"{rows[(m, axis, step)]['p90_abs_m'] * 1e3:10.1f}" for m in preds))
+                f"{rows[(m, axis, step)]['p90_abs_m'] * 1e3:15.1f}" for m in preds))
     at_1s = {(m, axis): rows[(m, axis, 10)] for m in preds for axis in ("longitudinal",
                                                                        "lateral")}
     print("  at 1 s with 95 % intervals:")
     for (m, axis), r in at_1s.items():
         print(f"    {m:10s} {axis:12s} {r['p90_abs_m']:.3f} [{r['p90_lo_m']:.3f}, "
               f"{r['p90_hi_m']:.3f}]")
-    beats = {axis: [rows[("paper", axis, k)]["p90_abs_m"] < rows[("kinematic", axis, k)]
-                    ["p90_abs_m"] for k in range(1, 11)] for axis in ("longitudinal",
-                                                                        "lateral")}
-    for axis, wins in beats.items():
-        print(f"target: paper beats kinematic at every step, {axis}: "
-              f"{'met' if all(wins) else 'NOT met'} (steps won {sum(wins)}/10)")
+    for paper in ("paper", "paper-residual"):
+        for axis in ("longitudinal", "lateral"):
+            wins = [rows[(paper, axis, k)]["p90_abs_m"] < rows[("kinematic", axis, k)]
+                    ["p90_abs_m"] for k in range(1, 11)]
+            print(f"target: {paper} beats kinematic at every step, {axis}: "
+                  f"{'met' if all(wins) else 'NOT met'} (steps won {sum(wins)}/10)")
     best_learned = min(LEARNED, key=lambda m: at_1s[(m, "lateral")]["p90_abs_m"])
     best_kin = min(KINEMATIC, key=lambda m: at_1s[(m, "lateral")]["p90_abs_m"])
     ratio = at_1s[(best_learned, "lateral")]["p90_abs_m"] / at_1s[(best_kin, "lateral")][

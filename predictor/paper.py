@@ -12,7 +12,8 @@ switchable, :class:`~predictor.preprocess.Preprocessing`). Then
    the NAR-predicted yaw rate, heading, speed and longitudinal acceleration;
 3. the Elman RNN (20 units, its context warmed up over the 15-step history) predicts the
    next lateral difference from the previous one and the steering wheel angle, yaw rate
-   and heading differences at the predicted step;
+   and heading differences at the predicted step (``rnn_inputs``; see
+   :data:`LATERAL_RESIDUAL` for the one input beyond the paper's);
 4. positions are rebuilt by adding the predicted differences to the last actual value.
 
 Training is one step ahead on the history and the true future of every training window
@@ -35,11 +36,12 @@ import torch
 from .errors import ConfigError, InputError
 from .networks import NAR, NARX, ElmanRNN, init_parameters
 from .preprocess import Normalizer, Preprocessing, deadband, difference
-from .signals import HISTORY, HORIZON, INDEX
+from .signals import DT_S, HISTORY, HORIZON, INDEX
 from .training import TrainConfig, TrainResult, fit_module
 from .windows import Windows, from_host_frame
 
-__all__ = ["PaperPredictor", "NAR_SIGNALS", "NARX_EXOG", "RNN_EXOG", "COLUMNS"]
+__all__ = ["PaperPredictor", "PaperResidualPredictor", "NAR_SIGNALS", "NARX_EXOG", "RNN_EXOG",
+           "RNN_INPUTS", "LATERAL_RESIDUAL", "COLUMNS"]
 
 NAR_SIGNALS = ("speed_mps", "heading_deg", "steering_wheel_deg", "yaw_rate_dps",
                "accel_lon_mps2")
@@ -49,21 +51,36 @@ NARX_EXOG = ("yaw_rate_dps", "heading_deg", "speed_mps", "accel_lon_mps2")
 """Exogenous inputs of the longitudinal NARX network."""
 
 RNN_EXOG = ("steering_wheel_deg", "yaw_rate_dps", "heading_deg")
-"""Inputs of the lateral RNN besides its own past."""
+"""Inputs of the lateral RNN besides its own past (the paper's; ``rnn_inputs`` default)."""
 
-COLUMNS = NAR_SIGNALS + ("x_host_m", "y_host_m")
-"""Feature columns: the five parameters, then the host-frame position [m]."""
+LATERAL_RESIDUAL = "lateral_residual_m"
+"""An RNN input beyond the paper's: the part of each past lateral difference that dead
+reckoning does not explain, dy - dt * (r_prev + r) / 2 with the lateral rate
+r = speed * sin(host heading - heading) [m/s]; 0 over the predicted steps (the RNN's own).
+It carries what the paper's inputs cannot: the decoded positions are quantised (1e-7 deg,
+about 1 cm), the speed and heading far finer, so the residual tells the RNN how far the
+last decoded position it builds on is off (``bench/paper_inputs.py``). At step s the RNN
+takes it from step s - 1, as it takes its own past."""
+
+RNN_INPUTS = NAR_SIGNALS + (LATERAL_RESIDUAL,)
+"""What ``rnn_inputs`` may name: the parameters' (preprocessed) differences at the
+predicted step, and :data:`LATERAL_RESIDUAL`."""
+
+COLUMNS = NAR_SIGNALS + ("x_host_m", "y_host_m", LATERAL_RESIDUAL)
+"""Feature columns: the five parameters, the host-frame position [m], the lateral
+residual [m] (in the raw series: the lateral rate [m/s] it is made from)."""
 
 _COL = {name: i for i, name in enumerate(COLUMNS)}
-_X, _Y = _COL["x_host_m"], _COL["y_host_m"]
+_X, _Y, _R = _COL["x_host_m"], _COL["y_host_m"], _COL[LATERAL_RESIDUAL]
 _PERIOD = {"heading_deg": 360.0}
 DELAY = HISTORY - 1
 """The delay line / memory length: 15 differences."""
 
 
 def raw_series(windows: Windows, with_future: bool) -> np.ndarray:
-    """The windows' raw feature series (n, T, len(COLUMNS)): the NAR signals and the host
-    frame position, T = HISTORY (+ HORIZON with the future)."""
+    """The windows' raw feature series (n, T, len(COLUMNS)): the NAR signals, the host
+    frame position and the lateral rate speed * sin(host heading - heading) [m/s],
+    T = HISTORY (+ HORIZON with the future)."""
     idx = [INDEX[s] for s in NAR_SIGNALS]
     hx, hy = windows.host_frame(windows.history[..., :2])
     parts = [np.concatenate([windows.history[..., idx], np.stack([hx, hy], -1)], -1)]
@@ -72,12 +89,17 @@ def raw_series(windows: Windows, with_future: bool) -> np.ndarray:
             raise InputError("training windows need future and future_signals (truth)")
         parts.append(np.concatenate([windows.future_signals[..., idx], windows.future_host()],
                                     -1))
-    return np.concatenate(parts, axis=1)
+    s = np.concatenate(parts, axis=1)
+    rel = np.radians(windows.host_pose[:, None, 2] - s[:, :, _COL["heading_deg"]])
+    rate = s[:, :, _COL["speed_mps"]] * np.sin(rel)
+    return np.concatenate([s, rate[:, :, None]], axis=2)
 
 
 def features(series: np.ndarray, pre: Preprocessing) -> np.ndarray:
-    """(n, T, C) raw series -> (n, T - 1, C) model features before normalisation:
-    dead-band smoothed, differenced (or the values from the second sample on), NaN -> 0."""
+    """(n, T, C) raw series -> (n, T - 1, C) model features before normalisation: the
+    parameters and positions dead-band smoothed, differenced (or the values from the second
+    sample on); the :data:`LATERAL_RESIDUAL` of the history's steps (0 after the first
+    DELAY); NaN -> 0."""
     s = np.array(series, dtype=float)
     if pre.deadband:
         for j, name in enumerate(COLUMNS):
@@ -88,16 +110,29 @@ def features(series: np.ndarray, pre: Preprocessing) -> np.ndarray:
         f = np.stack([difference(s[:, :, j], axis=1, period=_PERIOD.get(name))
                       for j, name in enumerate(COLUMNS)], axis=-1)
     else:
-        f = s[:, 1:]
+        f = s[:, 1:].copy()
+    rate = series[:, :, _R]
+    f[:, :, _R] = np.diff(series[:, :, _Y], axis=1) - DT_S * (rate[:, :-1] + rate[:, 1:]) / 2
+    f[:, DELAY:, _R] = 0.0
     return np.nan_to_num(f, nan=0.0, posinf=0.0, neginf=0.0)
 
 
-def rnn_sequences(z: np.ndarray) -> np.ndarray:
-    """(n, T, C) normalised features -> (n, T - 1, 1 + 1 + len(RNN_EXOG)) Elman training
+def rnn_exog(z, inputs):
+    """(n, T, C) normalised features (numpy or torch) -> (n, T - 1, len(inputs)): row
+    s - 1 holds the RNN's ``inputs`` (names of :data:`RNN_INPUTS`) at step s = 1 .. T-1,
+    the parameters' features at step s and :data:`LATERAL_RESIDUAL` at step s - 1."""
+    cols = [z[:, :-1, _R:_R + 1] if name == LATERAL_RESIDUAL
+            else z[:, 1:, _COL[name]][:, :, None] for name in inputs]
+    cat = torch.cat if isinstance(z, torch.Tensor) else np.concatenate
+    return cat(cols, 2)
+
+
+def rnn_sequences(z: np.ndarray, inputs=RNN_EXOG) -> np.ndarray:
+    """(n, T, C) normalised features -> (n, T - 1, 1 + 1 + len(inputs)) Elman training
     sequences: column 0 the target y_s (lateral difference at step s = 1 .. T-1), then the
-    inputs at step s: y_{s-1} and the :data:`RNN_EXOG` features."""
-    idx = [_COL[s] for s in RNN_EXOG]
-    return np.concatenate([z[:, 1:, _Y:_Y + 1], z[:, :-1, _Y:_Y + 1], z[:, 1:, idx]], axis=2)
+    inputs at step s: y_{s-1} and :func:`rnn_exog`."""
+    return np.concatenate([z[:, 1:, _Y:_Y + 1], z[:, :-1, _Y:_Y + 1], rnn_exog(z, inputs)],
+                          axis=2)
 
 
 def _check_int(owner: str, name: str, value, low: int) -> None:
@@ -121,7 +156,9 @@ class PaperPredictor:
 
     Parameters: ``hidden`` units (20), ``preprocessing`` (:class:`Preprocessing`, the
     paper's by default), ``train`` (:class:`TrainConfig`), ``max_samples`` one-step samples
-    drawn for training (0 = all), ``seed`` for initialisation, subsampling and shuffling.
+    drawn for training (0 = all), ``seed`` for initialisation, subsampling and shuffling,
+    ``rnn_inputs`` the lateral RNN's inputs besides its own past (names of
+    :data:`RNN_INPUTS`; the paper's :data:`RNN_EXOG` by default).
 
     Learned state: ``nar_`` (one :class:`NAR` per :data:`NAR_SIGNALS`), ``narx_``,
     ``rnn_``, ``normalizer_`` (statistics of the training features), ``history_``
@@ -131,8 +168,10 @@ class PaperPredictor:
     name = "paper"
 
     def __init__(self, hidden: int = 20, preprocessing: Preprocessing | None = None,
-                 train: TrainConfig | None = None, max_samples: int = 200_000, seed: int = 0):
+                 train: TrainConfig | None = None, max_samples: int = 200_000, seed: int = 0,
+                 rnn_inputs=RNN_EXOG):
         self.hidden = hidden
+        self.rnn_inputs = rnn_inputs
         self.preprocessing = preprocessing
         self.train = train
         self.max_samples = max_samples
@@ -150,6 +189,12 @@ class PaperPredictor:
         _check_int("PaperPredictor", "hidden", self.hidden, 1)
         _check_int("PaperPredictor", "max_samples", self.max_samples, 0)
         _check_int("PaperPredictor", "seed", self.seed, 0)
+        names = self.rnn_inputs
+        if not (isinstance(names, (tuple, list)) and all(n in RNN_INPUTS for n in names)
+                and len(set(names)) == len(names)):
+            raise ConfigError(f"The 'rnn_inputs' parameter of PaperPredictor must be a list of "
+                              f"distinct names from {list(RNN_INPUTS)}. Got {names!r} instead.")
+        self.rnn_inputs = tuple(names)
         if not isinstance(self._pre(), Preprocessing):
             raise ConfigError(f"The 'preprocessing' parameter of PaperPredictor must be a "
                               f"Preprocessing. Got {self.preprocessing!r} instead.")
@@ -161,7 +206,7 @@ class PaperPredictor:
         h = self.hidden
         self.nar_ = [init_parameters(NAR(DELAY, h), generator) for _ in NAR_SIGNALS]
         self.narx_ = init_parameters(NARX(len(NARX_EXOG), DELAY, DELAY, h), generator)
-        self.rnn_ = init_parameters(ElmanRNN(1 + len(RNN_EXOG), DELAY, h), generator)
+        self.rnn_ = init_parameters(ElmanRNN(1 + len(self.rnn_inputs), DELAY, h), generator)
         self._stacked = None
         self._numpy = None
 
@@ -197,7 +242,8 @@ class PaperPredictor:
         as32 = (lambda a: torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32)))
         tr = [as32(a) for a in one_step_samples(z_train)]
         va = [as32(a) for a in one_step_samples(z_val)]
-        seq_train, seq_val = as32(rnn_sequences(z_train)), as32(rnn_sequences(z_val))
+        seq_train = as32(rnn_sequences(z_train, self.rnn_inputs))
+        seq_val = as32(rnn_sequences(z_val, self.rnn_inputs))
         if self.max_samples and tr[0].shape[0] > self.max_samples:
             keep = torch.randperm(tr[0].shape[0], generator=generator)[:self.max_samples]
             tr = [t[keep] for t in tr]
@@ -282,6 +328,7 @@ class PaperPredictor:
         n, s_count = z.shape[0], len(NAR_SIGNALS)
         full = np.empty((n, DELAY + HORIZON, len(COLUMNS)))
         full[:, :DELAY] = z
+        full[:, DELAY:, _R] = self._no_residual()
         w1, b1, w2, b2 = w["nar"]
         buf = np.ascontiguousarray(z[:, :, :s_count].transpose(2, 0, 1))  # (S, n, D)
         buf = np.concatenate([buf, np.empty((s_count, n, HORIZON))], axis=2)
@@ -296,10 +343,10 @@ class PaperPredictor:
                         + exog[:, k + 1:k + 1 + DELAY].reshape(n, -1) @ we + bh)
             full[:, DELAY + k, _X] = h @ wo + bo
         wih, whh, b, wo, bo = w["rnn"]
-        exog = full[:, :, [_COL[s] for s in RNN_EXOG]]
+        exog = rnn_exog(full, self.rnn_inputs)  # row s - 1: step s
         h = np.zeros((n, whh.shape[0]))
         for step in range(1, DELAY + HORIZON):
-            x = np.concatenate([full[:, step - 1, _Y:_Y + 1], exog[:, step]], axis=1)
+            x = np.concatenate([full[:, step - 1, _Y:_Y + 1], exog[:, step - 1]], axis=1)
             h = np.tanh(x @ wih + h @ whh + b)
             if step >= DELAY:
                 full[:, step, _Y] = h @ wo + bo
@@ -310,13 +357,21 @@ class PaperPredictor:
         z = torch.from_numpy(z.astype(np.float32))
         with torch.inference_mode():
             params = self._rollout_nar(z[:, :, :len(NAR_SIGNALS)])
-            full = torch.cat([z[:, :, :len(NAR_SIGNALS)], params], dim=1)[:, 1:]
-            dx = self.narx_.rollout(z[:, :, _X], full[:, :, [_COL[s] for s in NARX_EXOG]],
+            ahead = torch.zeros((z.shape[0], HORIZON, len(COLUMNS)))
+            ahead[:, :, :len(NAR_SIGNALS)] = params
+            ahead[:, :, _R] = self._no_residual()
+            full = torch.cat([z, ahead], dim=1)
+            dx = self.narx_.rollout(z[:, :, _X], full[:, 1:, [_COL[s] for s in NARX_EXOG]],
                                     HORIZON)
-            dy = self.rnn_.rollout(z[:, :, _Y], full[:, :, [_COL[s] for s in RNN_EXOG]],
-                                   HORIZON)
-            out = torch.cat([params, dx[:, :, None], dy[:, :, None]], dim=2)
-        return out.numpy().astype(np.float64)
+            dy = self.rnn_.rollout(z[:, :, _Y], rnn_exog(full, self.rnn_inputs), HORIZON)
+            ahead[:, :, _X], ahead[:, :, _Y] = dx, dy
+        return ahead.numpy().astype(np.float64)
+
+    def _no_residual(self) -> float:
+        """The feature value of a zero :data:`LATERAL_RESIDUAL` (the predicted steps')."""
+        if not self._pre().normalise:
+            return 0.0
+        return float(self.normalizer_.transform(np.zeros((1, 1)), [_R])[0, 0])
 
     def _predict_features(self, windows: Windows, backend: str = "numpy") -> np.ndarray:
         """(n, HORIZON, len(COLUMNS)) predicted normalised features."""
@@ -362,7 +417,7 @@ class PaperPredictor:
         self._check_fitted()
         config = {"hidden": self.hidden, "preprocessing": self._pre().to_dict(),
                   "train": self._train_config().to_dict(), "max_samples": self.max_samples,
-                  "seed": self.seed}
+                  "seed": self.seed, "rnn_inputs": list(self.rnn_inputs)}
         stats = {"normalizer": self.normalizer_.to_json()}
         tensors = {}
         for name, net in zip(NAR_SIGNALS, self.nar_):
@@ -376,7 +431,7 @@ class PaperPredictor:
         self = cls(hidden=config["hidden"],
                    preprocessing=Preprocessing.from_dict(config["preprocessing"]),
                    train=TrainConfig(**config["train"]), max_samples=config["max_samples"],
-                   seed=config["seed"])
+                   seed=config["seed"], rnn_inputs=config["rnn_inputs"])
         self._validate()
         self._build(torch.Generator().manual_seed(0))
         self.normalizer_ = Normalizer.from_json(stats["normalizer"])
@@ -387,6 +442,22 @@ class PaperPredictor:
         _load_prefixed(nets, tensors)
         self.history_ = {}
         return self
+
+
+class PaperResidualPredictor(PaperPredictor):
+    """The paper's framework with :data:`LATERAL_RESIDUAL` as its RNN's fourth input (beyond
+    the paper: the residual is made from the speed, which the paper's RNN does not see).
+    The paper's RNN cannot tell how far the last decoded position is off, and the kinematic
+    model, building on the same position with a rate from the finer speed and heading, wins
+    its first 0.1 to 0.2 s (``bench/synthetic_targets.py``); with the residual the RNN wins
+    every step. Otherwise :class:`PaperPredictor`, same parameters."""
+
+    name = "paper-residual"
+
+    def __init__(self, hidden: int = 20, preprocessing: Preprocessing | None = None,
+                 train: TrainConfig | None = None, max_samples: int = 200_000, seed: int = 0,
+                 rnn_inputs=RNN_EXOG + (LATERAL_RESIDUAL,)):
+        super().__init__(hidden, preprocessing, train, max_samples, seed, rnn_inputs)
 
 
 def _load_prefixed(nets: dict, tensors: dict) -> None:

@@ -19,7 +19,7 @@ from pathlib import Path
 import torch
 
 from .errors import ModelFolderError, PredictorError
-from .paper import PaperPredictor
+from .paper import PaperPredictor, PaperResidualPredictor
 from .sequence import GRUPredictor
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "MODELS", "load_model", "read_model_info",
@@ -29,7 +29,8 @@ FORMAT = "v2vsim-model"
 FORMAT_VERSION = 1
 """Bumped whenever the folder layout or a model's stored state changes meaning."""
 
-MODELS: dict[str, type] = {PaperPredictor.name: PaperPredictor, GRUPredictor.name: GRUPredictor}
+MODELS: dict[str, type] = {cls.name: cls for cls in (PaperPredictor, PaperResidualPredictor,
+                                                     GRUPredictor)}
 """Model name -> predictor class (what ``v2v train --model`` accepts)."""
 
 WEIGHTS, META = "weights.pt", "model.json"

@@ -468,8 +468,10 @@ def _add_train(commands, common) -> None:
                     "split seed, so 'v2v evaluate' on DIR scores only the test split).")
     tr.add_argument("--data", required=True, metavar="DIR", help="dataset folder")
     tr.add_argument("--out", required=True, metavar="MODEL", help="model folder to write")
-    tr.add_argument("--model", choices=("paper", "gru"), default="paper",
-                    help="paper: the paper's NAR/NARX/RNN (default); gru: a GRU sequence model")
+    tr.add_argument("--model", choices=("paper", "paper-residual", "gru"), default="paper",
+                    help="paper: the paper's NAR/NARX/RNN (default); paper-residual: the same "
+                         "with the lateral dead-reckoning residual as the RNN's fourth input; "
+                         "gru: a GRU sequence model")
     tr.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     tr.add_argument("--split-seed", type=int, default=0,
                     help="seed of the scenario split (default 0)")

@@ -22,16 +22,15 @@ from .windows import DEFAULT_STRIDE_STEPS, build_windows, dataset_id, lane_chang
 
 __all__ = ["MODEL_NAMES", "make_model", "select_sources", "split_windows", "train"]
 
-MODEL_NAMES = ("paper", "gru")
+MODEL_NAMES = ("paper", "paper-residual", "gru")
 """What ``--model`` accepts."""
 
 
 def make_model(name: str, seed: int = 0, **params):
     """A fresh, unfitted predictor called ``name`` (one of :data:`MODEL_NAMES`)."""
-    from predictor.paper import PaperPredictor
-    from predictor.sequence import GRUPredictor
+    from predictor.persistence import MODELS
 
-    classes = {"paper": PaperPredictor, "gru": GRUPredictor}
+    classes = {name: MODELS[name] for name in MODEL_NAMES}
     if name not in classes:
         raise ConfigError(f"The 'model' parameter of train must be one of "
                           f"{list(MODEL_NAMES)}. Got {name!r} instead.")

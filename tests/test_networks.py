@@ -11,7 +11,8 @@ import torch
 
 from predictor import ConfigError, HORIZON, InputError, TrainConfig
 from predictor.networks import NAR, NARX, ElmanRNN, GRUNet, init_parameters
-from predictor.paper import DELAY, NAR_SIGNALS, PaperPredictor, one_step_samples
+from predictor.paper import (DELAY, LATERAL_RESIDUAL, NAR_SIGNALS, RNN_EXOG, PaperPredictor,
+                             one_step_samples)
 from predictor.sequence import GRUPredictor
 from predictor.training import fit_module
 from tests.nets_data import constant_velocity, lane_change_windows
@@ -146,8 +147,11 @@ def test_elman_closed_loop_equals_its_one_step_outputs_on_the_fed_back_series():
     torch.testing.assert_close(one_step[:, 14:], out, rtol=1e-5, atol=1e-6)
 
 
-def test_numpy_closed_loop_matches_the_torch_modules(data):
-    model = PaperPredictor(train=FAST).fit(data[0], data[1])
+@pytest.mark.parametrize("rnn_inputs", [RNN_EXOG, RNN_EXOG + (LATERAL_RESIDUAL,),
+                                        (LATERAL_RESIDUAL, "speed_mps")])
+def test_numpy_closed_loop_matches_the_torch_modules(rnn_inputs, data):
+    model = PaperPredictor(train=FAST, rnn_inputs=rnn_inputs).fit(data[0], data[1])
+    assert model.rnn_.n_in == 1 + len(rnn_inputs)
     a = model._predict_features(data[2])
     b = model._predict_features(data[2], backend="torch")
     np.testing.assert_allclose(a, b, atol=1e-5)
@@ -213,6 +217,9 @@ def test_errors(data):
     with pytest.raises(InputError, match="train_windows must be Windows with future"):
         PaperPredictor().fit(test.subset(np.arange(3)).__class__(
             test.history[:3], test.host_pose[:3]), val)
+    for bad in (("heading_deg", "heading_deg"), ("x_host_m",), "heading_deg"):
+        with pytest.raises(ConfigError, match="'rnn_inputs' parameter of PaperPredictor"):
+            PaperPredictor(rnn_inputs=bad).fit(train, val)
     with pytest.raises(ConfigError, match="'max_epochs' parameter of TrainConfig"):
         TrainConfig(max_epochs=0)
     with pytest.raises(ConfigError, match="'use_context' parameter of GRUPredictor"):

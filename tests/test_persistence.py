@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from predictor import ModelFolderError, TrainConfig
-from predictor.paper import PaperPredictor
+from predictor.paper import PaperPredictor, PaperResidualPredictor
 from predictor.persistence import load_model, read_model_info, save_model
 from predictor.sequence import GRUPredictor
 from tests.nets_data import lane_change_windows
@@ -36,7 +36,7 @@ def saved(data, tmp_path_factory):
     return model, folder
 
 
-@pytest.mark.parametrize("cls", [PaperPredictor, GRUPredictor])
+@pytest.mark.parametrize("cls", [PaperPredictor, PaperResidualPredictor, GRUPredictor])
 def test_saved_model_reloads_to_identical_predictions(cls, data, tmp_path):
     train, val, test = data
     model = cls(train=FAST, seed=1).fit(train, val)
@@ -47,6 +47,15 @@ def test_saved_model_reloads_to_identical_predictions(cls, data, tmp_path):
     info = read_model_info(tmp_path / "m")
     assert info["data_id"] == "d1" and info["split_seed"] == 3 and info["model"] == cls.name
     assert info["config"]["seed"] == 1
+
+
+def test_a_paper_model_keeps_its_rnn_inputs(data, tmp_path):
+    train, val, test = data
+    inputs = ("yaw_rate_dps", "lateral_residual_m")
+    model = PaperPredictor(train=FAST, rnn_inputs=inputs).fit(train, val)
+    back = load_model(save_model(model, tmp_path / "m", data_id="d", split_seed=0))
+    assert back.rnn_inputs == inputs
+    np.testing.assert_array_equal(back.predict(test), model.predict(test))
 
 
 def _edit(folder, tmp_path, change):
@@ -69,6 +78,9 @@ def _edit(folder, tmp_path, change):
     (lambda m, f: m.update(split_seed="7"), "'split_seed'"),
     (lambda m, f: m["config"].update(hidden=21), "does not fit"),
     (lambda m, f: m["config"].pop("seed"), "does not fit"),
+    (lambda m, f: m["config"].update(rnn_inputs=["heading_deg", "lateral_residual_m"]),
+     "does not fit"),
+    (lambda m, f: m["config"].update(rnn_inputs=["__import__"]), "does not fit"),
     (lambda m, f: m["stats"]["normalizer"].update(low=[0.0]), "does not fit"),
     (lambda m, f: m["config"]["preprocessing"].update(difference="yes"), "does not fit"),
     (lambda m, f: (f / "weights.pt").write_bytes((f / "weights.pt").read_bytes() + b"x"),

@@ -8,8 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from predictor import ConfigError, InputError
-from predictor.paper import COLUMNS, PaperPredictor, features, raw_series
+from predictor import INDEX, ConfigError, InputError
+from predictor.paper import (COLUMNS, DELAY, LATERAL_RESIDUAL, PaperPredictor, features,
+                             raw_series)
 from predictor.preprocess import (DEFAULT_DEADBANDS, Normalizer, Preprocessing, deadband,
                                   difference, undifference)
 from tests.nets_data import lane_change_windows
@@ -121,11 +122,37 @@ def test_switching_steps_off_changes_the_features():
     w = lane_change_windows(3, seed=4)
     raw = raw_series(w, True)
     plain = features(raw, Preprocessing(deadband=False, difference=False))
-    np.testing.assert_allclose(plain, np.nan_to_num(raw[:, 1:]))
+    values = COLUMNS.index(LATERAL_RESIDUAL)  # the residual is a difference either way
+    np.testing.assert_allclose(plain[..., :values], np.nan_to_num(raw[:, 1:, :values]))
     smooth = features(raw, Preprocessing(difference=False))
     j = COLUMNS.index("steering_wheel_deg")
     assert not np.allclose(smooth[..., j], plain[..., j])
     assert float(np.abs(smooth[..., j] - plain[..., j]).max()) < 3.0
+
+
+def test_the_lateral_residual_is_what_dead_reckoning_leaves_of_each_lateral_step():
+    w = lane_change_windows(3, seed=4)
+    raw = raw_series(w, True)
+    j, y = COLUMNS.index(LATERAL_RESIDUAL), COLUMNS.index("y_host_m")
+    # the raw column: the lateral rate in the host frame, speed * sin(host - heading)
+    heading = w.history[..., INDEX["heading_deg"]]
+    rate = w.history[..., INDEX["speed_mps"]] * np.sin(np.radians(
+        w.host_pose[:, None, 2] - heading))
+    np.testing.assert_allclose(raw[:, :w.history.shape[1], j], rate)
+    # the tracks (kinked where their lane changes start) are dead-reckoned to a few mm ...
+    smooth = features(raw, Preprocessing())[..., j]
+    assert np.abs(smooth).max() < 3e-3 and np.median(np.abs(smooth)) < 1e-6
+    # ... so a 7 mm error on one decoded lateral position shows as +7 mm, then -7 mm
+    k = DELAY - 3
+    off = raw.copy()
+    off[:, k, y] += 0.007
+    change = features(off, Preprocessing())[..., j] - smooth
+    np.testing.assert_allclose(change[:, k - 1], 0.007, atol=1e-12)
+    np.testing.assert_allclose(change[:, k], -0.007, atol=1e-12)
+    assert np.abs(np.delete(change, [k - 1, k], axis=1)).max() < 1e-12
+    # the predicted steps carry none (the RNN's own), whatever the future holds
+    off[:, DELAY + 3, y] += 1.0
+    assert (features(off, Preprocessing())[:, DELAY:, j] == 0).all()
 
 
 def _tiny():

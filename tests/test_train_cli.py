@@ -60,13 +60,14 @@ def test_train_errors_are_one_line(dataset, tmp_path, capsys):
         "error: mirror is a setting of the gru model, not of 'paper'\n")
 
 
-def test_evaluate_scores_only_the_test_split_of_the_training_data(dataset, tmp_path):
+@pytest.mark.parametrize("name", ["paper", "paper-residual"])
+def test_evaluate_scores_only_the_test_split_of_the_training_data(name, dataset, tmp_path):
     from sim.evaluate import evaluate
     from sim.train import train
 
-    train(dataset, tmp_path / "m", model="paper", split_seed=2, stride_steps=5)
+    train(dataset, tmp_path / "m", model=name, split_seed=2, stride_steps=5)
     info = evaluate(dataset, tmp_path / "eval", model=tmp_path / "m", n_boot=0)
-    assert info["split"] == "test" and "paper" in info["models"]
+    assert info["split"] == "test" and name in info["models"]
     assert info["model"]["split_seed"] == 2
 
 

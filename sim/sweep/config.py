@@ -24,7 +24,8 @@ DROP_MODELS = ("bernoulli", "gilbert-elliott")
 #: Predictors a sweep can run: the paper's framework, the stronger sequence model (each
 #: also ``-drop``: trained drop-aware, on histories rebuilt over a lossy channel too, see
 #: sim.drop_aware), and the kinematic baselines of predictor.kinematic.
-PREDICTORS = ("paper", "gru", "gru-drop", "paper-drop", "kinematic", "cv", "ca", "ctrv", "ctra")
+PREDICTORS = ("paper", "paper-residual", "gru", "gru-drop", "paper-drop", "paper-residual-drop",
+              "kinematic", "cv", "ca", "ctrv", "ctra")
 ESTIMATORS = ("zoh", "linear", "kalman")
 
 

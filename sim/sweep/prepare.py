@@ -27,7 +27,7 @@ __all__ = ["Prepared", "Context", "prepare", "context", "LEARNED", "BASELINE_CLA
 
 #: Predictors that are trained (the others are the closed-form baselines); ``-drop``:
 #: trained drop-aware.
-LEARNED = ("paper", "gru", "paper-drop", "gru-drop")
+LEARNED = ("paper", "paper-residual", "gru", "paper-drop", "paper-residual-drop", "gru-drop")
 #: Version of what a cached model depends on beyond its inputs: bump when training changes.
 MODEL_CACHE_VERSION = 1
 
