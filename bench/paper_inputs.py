@@ -13,7 +13,9 @@ kinematic model (equation (1)). Rows:
 * ``paper inputs``: those and its exogenous inputs' 15 past differences (NARX: yaw rate,
   heading, speed, longitudinal acceleration; RNN: steering wheel angle, yaw rate, heading);
 * ``+ speed x sin(heading - host heading)``: the lateral rate the kinematic model
-  integrates (speed and the heading as values: neither reaches the paper's RNN).
+  integrates (speed and the heading as values: neither reaches the paper's RNN);
+* ``+ lateral residual``: the 15 past :data:`predictor.paper.LATERAL_RESIDUAL` values, the
+  input ``paper-residual``'s RNN has beyond the paper's.
 
 ``--mlp`` adds, for the lateral, a far larger nonlinear reading of the same inputs: a
 two-layer tanh MLP of 128 units each (about 100x the RNN's weights; Adam, early stopping,
@@ -44,7 +46,8 @@ def main() -> int:
     from predictor import INDEX
     from predictor.kinematic import Kinematic
     from predictor.metrics import errors_host
-    from predictor.paper import COLUMNS, DELAY, NARX_EXOG, RNN_EXOG, features, raw_series
+    from predictor.paper import (COLUMNS, DELAY, LATERAL_RESIDUAL, NARX_EXOG, RNN_EXOG,
+                                 features, raw_series)
     from predictor.preprocess import Preprocessing, wrap
     from sim.dataset import read_dataset
     from sim.sweep.prepare import _training_windows
@@ -69,6 +72,8 @@ def main() -> int:
             x.append(speed * np.sin(np.radians(rel)) * 0.1)
         elif extra == "levels":
             x += [rel, speed]
+        elif extra == "residual":
+            x.append(f[:, :DELAY, COLUMNS.index(LATERAL_RESIDUAL)])
         x = np.concatenate(x + [np.ones((len(f), 1))], axis=1)
         return x, f[:, DELAY, COLUMNS.index(own)]
 
@@ -82,6 +87,7 @@ def main() -> int:
         rows = [("own", (), None), ("paper inputs", exog, None)]
         if axis == "lateral":
             rows.append(("paper inputs + speed x sin(heading - host heading)", exog, "rate"))
+            rows.append(("paper inputs + lateral residual", exog, "residual"))
         for label, names, extra in rows:
             x, y = inputs(train_in, own, names, extra)
             coef = np.linalg.lstsq(x, y, rcond=None)[0]

@@ -48,6 +48,15 @@ def test_train_writes_a_model_that_reloads(dataset, tmp_path, capsys):
     assert not set(test.scenario_id) & set(windows.scenario_id[masks["train"]])
 
 
+def test_train_offers_every_model():
+    from sim.cli import build_parser
+    from sim.train import MODEL_NAMES
+
+    train = build_parser()._subparsers._group_actions[0].choices["train"]
+    model = next(a for a in train._actions if a.dest == "model")
+    assert tuple(model.choices) == MODEL_NAMES
+
+
 def test_train_errors_are_one_line(dataset, tmp_path, capsys):
     code = main(["train", "--data", str(tmp_path / "missing"), "--out", str(tmp_path / "m")])
     err = capsys.readouterr().err
