@@ -450,7 +450,8 @@ class PaperResidualPredictor(PaperPredictor):
     The paper's RNN cannot tell how far the last decoded position is off, and the kinematic
     model, building on the same position with a rate from the finer speed and heading, wins
     its first 0.1 to 0.2 s (``bench/synthetic_targets.py``); with the residual the RNN wins
-    every step. Otherwise :class:`PaperPredictor`, same parameters."""
+    every step (exact sender values: a metre of GNSS error swamps both). Otherwise
+    :class:`PaperPredictor`, same parameters."""
 
     name = "paper-residual"
 
