@@ -108,12 +108,13 @@ def features(series: np.ndarray, pre: Preprocessing) -> np.ndarray:
                                       period=_PERIOD.get(name))
     if pre.difference:
         f = np.stack([difference(s[:, :, j], axis=1, period=_PERIOD.get(name))
-                      for j, name in enumerate(COLUMNS)], axis=-1)
+                      for j, name in enumerate(COLUMNS[:_R])], axis=-1)
     else:
-        f = s[:, 1:].copy()
+        f = s[:, 1:, :_R]
     rate = series[:, :, _R]
-    f[:, :, _R] = np.diff(series[:, :, _Y], axis=1) - DT_S * (rate[:, :-1] + rate[:, 1:]) / 2
-    f[:, DELAY:, _R] = 0.0
+    residual = np.diff(series[:, :, _Y], axis=1) - DT_S * (rate[:, :-1] + rate[:, 1:]) / 2
+    residual[:, DELAY:] = 0.0
+    f = np.concatenate([f, residual[:, :, None]], axis=2)
     return np.nan_to_num(f, nan=0.0, posinf=0.0, neginf=0.0)
 
 

@@ -468,7 +468,9 @@ def _add_train(commands, common) -> None:
                     "split seed, so 'v2v evaluate' on DIR scores only the test split).")
     tr.add_argument("--data", required=True, metavar="DIR", help="dataset folder")
     tr.add_argument("--out", required=True, metavar="MODEL", help="model folder to write")
-    tr.add_argument("--model", choices=("paper", "paper-residual", "gru"), default="paper",
+    from sim.train import MODEL_NAMES
+
+    tr.add_argument("--model", choices=MODEL_NAMES, default="paper",
                     help="paper: the paper's NAR/NARX/RNN (default); paper-residual: the same "
                          "with the lateral dead-reckoning residual as the RNN's fourth input; "
                          "gru: a GRU sequence model")

@@ -30,11 +30,10 @@ def make_model(name: str, seed: int = 0, **params):
     """A fresh, unfitted predictor called ``name`` (one of :data:`MODEL_NAMES`)."""
     from predictor.persistence import MODELS
 
-    classes = {name: MODELS[name] for name in MODEL_NAMES}
-    if name not in classes:
+    if name not in MODEL_NAMES:
         raise ConfigError(f"The 'model' parameter of train must be one of "
                           f"{list(MODEL_NAMES)}. Got {name!r} instead.")
-    return classes[name](seed=seed, **params)
+    return MODELS[name](seed=seed, **params)
 
 
 def select_sources(ds: Dataset, sources, what: str = "the dataset") -> Dataset:

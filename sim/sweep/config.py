@@ -16,16 +16,20 @@ from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
+from sim.train import MODEL_NAMES
+
 __all__ = ["SweepConfig", "SweepConfigError", "DEFAULT", "QUICK", "load_config",
-           "DROP_MODELS", "PREDICTORS", "ESTIMATORS"]
+           "DROP_MODELS", "LEARNED", "PREDICTORS", "ESTIMATORS"]
 
 #: Drop-model families and the parameters they take in a sweep.
 DROP_MODELS = ("bernoulli", "gilbert-elliott")
-#: Predictors a sweep can run: the paper's framework, the stronger sequence model (each
-#: also ``-drop``: trained drop-aware, on histories rebuilt over a lossy channel too, see
-#: sim.drop_aware), and the kinematic baselines of predictor.kinematic.
-PREDICTORS = ("paper", "paper-residual", "gru", "gru-drop", "paper-drop", "paper-residual-drop",
-              "kinematic", "cv", "ca", "ctrv", "ctra")
+#: Predictors that are trained: every model of ``v2v train`` (sim.train.MODEL_NAMES), each
+#: also ``-drop``: trained drop-aware, on histories rebuilt over a lossy channel too (see
+#: sim.drop_aware).
+LEARNED = MODEL_NAMES + tuple(f"{name}-drop" for name in MODEL_NAMES)
+#: Predictors a sweep can run: the learned ones and the kinematic baselines of
+#: predictor.kinematic.
+PREDICTORS = LEARNED + ("kinematic", "cv", "ca", "ctrv", "ctra")
 ESTIMATORS = ("zoh", "linear", "kalman")
 
 

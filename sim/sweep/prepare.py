@@ -21,13 +21,10 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .config import SweepConfig
+from .config import LEARNED, SweepConfig
 
 __all__ = ["Prepared", "Context", "prepare", "context", "LEARNED", "BASELINE_CLASSES"]
 
-#: Predictors that are trained (the others are the closed-form baselines); ``-drop``:
-#: trained drop-aware.
-LEARNED = ("paper", "paper-residual", "gru", "paper-drop", "paper-residual-drop", "gru-drop")
 #: Version of what a cached model depends on beyond its inputs: bump when training changes.
 MODEL_CACHE_VERSION = 1
 
