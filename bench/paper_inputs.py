@@ -17,6 +17,16 @@ kinematic model (equation (1)). Rows:
 * ``+ lateral residual``: the 15 past :data:`predictor.paper.LATERAL_RESIDUAL` values, the
   input ``paper-residual``'s RNN has beyond the paper's.
 
+The ``own positions fitted to the heading`` row needs no training: each window's own decoded
+lateral positions fitted, by least squares, to a motion model built from its heading series alone (``S`` integrates the heading
+relative to its last value, the lateral rate up to the unknown speed; ``t``, ``t2`` are time
+terms for the unknown lateral velocity and its drift), then extrapolated one step with the
+*true* next heading. That is the information of the RNN's own past and its heading input,
+read the way the physics says to, with an oracle for the NAR's heading; the row is the best of
+four such fits (10 or 16 samples, with or without ``t2``). A fit that extrapolates from
+noisy positions cannot undercut the error of the last position itself, which is all the
+kinematic model's step-1 error is.
+
 ``--mlp`` adds, for the lateral, a far larger nonlinear reading of the same inputs: a
 two-layer tanh MLP of 128 units each (about 100x the RNN's weights; Adam, early stopping,
 two learning-rate drops, seeded), on the RNN's inputs and on them plus the speed and the
@@ -94,6 +104,11 @@ def main() -> int:
             xt, yt = inputs(test_in, own, names, extra)
             p90 = np.percentile(np.abs(xt @ coef - yt), 90) * 1e3
             print(f"  {axis:12s} {label:52s} {p90:6.2f}", flush=True)
+    fits = {f"{n} samples, {' + '.join(terms)}": _motion_fit_p90(test, n, terms) * 1e3
+            for n in (10, 16) for terms in (("1", "t", "S"), ("1", "t", "t2", "S"))}
+    label, p90 = min(fits.items(), key=lambda kv: kv[1])
+    print(f"  {'lateral':12s} {'own positions fitted to the heading (best fit)':52s} "
+          f"{p90:6.2f}  ({label})", flush=True)
     if args.mlp:
         val_in = prepared(fit.subset(split["val"]))
         for label, extra in (("MLP 2x128, paper inputs", None),
@@ -103,6 +118,28 @@ def main() -> int:
             p90 = _mlp_p90(*sets) * 1e3
             print(f"  {'lateral':12s} {label:52s} {p90:6.2f}", flush=True)
     return 0
+
+
+def _motion_fit_p90(windows, n: int, terms: tuple[str, ...]) -> float:
+    """Step-1 lateral P90 |error| [m] when each window's last ``n`` decoded host-frame
+    lateral positions are fitted to ``terms`` (1, t [s], t2 [s^2], S: the integral of minus
+    the heading relative to its last value [rad s]) and the fit is extrapolated one step,
+    with the true heading of that step."""
+    from predictor import DT_S, INDEX
+
+    _, lateral = windows.host_frame(windows.history[:, -n:, :2])
+    heading = np.radians(np.concatenate([windows.history[:, -n:, INDEX["heading_deg"]],
+                                         windows.future_signals[:, :1, INDEX["heading_deg"]]],
+                                        axis=1))
+    rate = -(heading - heading[:, -2:-1])  # lateral rate / speed, to first order [rad]
+    area = np.cumsum((rate[:, 1:] + rate[:, :-1]) / 2 * DT_S, axis=1)
+    t = np.broadcast_to(np.arange(n + 1) * DT_S, heading.shape)
+    columns = {"1": np.ones_like(t), "t": t, "t2": t ** 2,
+               "S": np.concatenate([np.zeros((len(t), 1)), area], axis=1)}
+    design = np.stack([columns[name] for name in terms], axis=-1)  # (windows, n + 1, terms)
+    coef = np.linalg.pinv(design[:, :n]) @ lateral[:, :, None]
+    pred = (design[:, n:] @ coef)[:, 0, 0]
+    return float(np.percentile(np.abs(pred - windows.future_host()[:, 0, 1]), 90))
 
 
 def _mlp_p90(train, val, test) -> float:
