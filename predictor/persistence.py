@@ -1,9 +1,16 @@
 """Saved models: a folder with ``weights.pt`` (tensors only, loaded with
 ``torch.load(..., weights_only=True)``) and ``model.json`` (format, version, model name,
-configuration, normalisation statistics, training data id, split seed and the SHA-256 of
-the weights file).
+configuration, normalisation statistics, training data id, split seed, the SHA-256 of
+the weights file and ``content_sha256``, the SHA-256 of the rest of ``model.json`` in
+canonical form, :func:`content_digest`).
 
-Loading checks everything before building anything; a missing, tampered or mismatched
+The two digests chain: ``content_sha256`` covers every other field, ``weights_sha256``
+among them, so an edit anywhere (a hand-changed ``data_id`` would silently change which
+split ``v2v evaluate`` scores) is refused as a modified folder. They guard against
+accidents, not attackers: anyone can recompute them. Every number in a folder, weight or
+statistic, must be finite.
+
+Loading checks everything before building anything; a missing, modified or mismatched
 folder raises :class:`~predictor.errors.ModelFolderError` naming the file and the field.
 Nothing in a model folder is ever executed.
 """
@@ -12,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import warnings
 from pathlib import Path
@@ -22,20 +30,22 @@ from .errors import ModelFolderError, PredictorError
 from .paper import PaperPredictor, PaperResidualPredictor
 from .sequence import GRUPredictor
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "MODELS", "load_model", "read_model_info",
-           "save_model"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "MODELS", "content_digest", "load_model",
+           "read_model_info", "save_model"]
 
 FORMAT = "v2vsim-model"
-FORMAT_VERSION = 1
-"""Bumped whenever the folder layout or a model's stored state changes meaning."""
+FORMAT_VERSION = 2
+"""Bumped whenever the folder layout or a model's stored state changes meaning (2:
+``model.json`` carries ``content_sha256``; version 1 folders are refused, retrain them)."""
 
 MODELS: dict[str, type] = {cls.name: cls for cls in (PaperPredictor, PaperResidualPredictor,
                                                      GRUPredictor)}
 """Model name -> predictor class (what ``v2v train --model`` accepts)."""
 
 WEIGHTS, META = "weights.pt", "model.json"
+DIGEST = "content_sha256"
 _KEYS = {"format", "version", "model", "config", "stats", "data_id", "split_seed",
-         "weights_sha256", "weights_file"}
+         "weights_sha256", "weights_file", DIGEST}
 
 
 def _sha256(path: Path) -> str:
@@ -44,6 +54,46 @@ def _sha256(path: Path) -> str:
         for block in iter(lambda: stream.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
+
+
+def content_digest(meta: dict) -> str:
+    """SHA-256 (hex) of ``meta`` without its ``content_sha256`` field, as canonical JSON
+    (sorted keys, no spaces): what ``content_sha256`` must hold. Parsing and re-dumping
+    gives the same text (floats round-trip exactly), so the file's layout does not
+    matter, only its content."""
+    rest = {k: v for k, v in meta.items() if k != DIGEST}
+    text = json.dumps(rest, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+
+def _nonfinite_number(value, path: str) -> str | None:
+    """``field 'stats.normalizer.low[3]' is nan`` for the first NaN or infinite number in
+    the JSON value ``value`` found at ``path`` (dotted, indices in brackets), or None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return f"field {path!r} is {value}"
+    if isinstance(value, dict):
+        items = ((f"{path}.{k}" if path else str(k), v) for k, v in value.items())
+    elif isinstance(value, list):
+        items = ((f"{path}[{i}]", v) for i, v in enumerate(value))
+    else:
+        return None
+    for where, item in items:
+        found = _nonfinite_number(item, where)
+        if found:
+            return found
+    return None
+
+
+def _nonfinite_tensor(tensors: dict) -> str | None:
+    """A one-line description of the first tensor of ``tensors`` holding NaN or infinite
+    values, or None."""
+    for name in sorted(tensors):
+        tensor = tensors[name]
+        if tensor.is_floating_point() or tensor.is_complex():
+            bad = int((~torch.isfinite(tensor)).sum())
+            if bad:
+                return f"weight {name!r} holds {bad} non-finite value(s) of {tensor.numel()}"
+    return None
 
 
 def save_model(predictor, folder, *, data_id: str, split_seed: int) -> Path:
@@ -59,6 +109,11 @@ def save_model(predictor, folder, *, data_id: str, split_seed: int) -> Path:
     if not (isinstance(split_seed, int) and not isinstance(split_seed, bool)):
         raise PredictorError(f"save_model: split_seed must be an int, got {split_seed!r}")
     config, stats, tensors = predictor._export()
+    bad = _nonfinite_tensor(tensors) or _nonfinite_number({"config": config, "stats": stats},
+                                                          "")
+    if bad:
+        raise PredictorError(f"save_model: {bad} (did training diverge?); a model folder "
+                             f"holds finite numbers only")
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     weights = folder / WEIGHTS
@@ -68,14 +123,15 @@ def save_model(predictor, folder, *, data_id: str, split_seed: int) -> Path:
     meta = {"format": FORMAT, "version": FORMAT_VERSION, "model": predictor.name,
             "config": config, "stats": stats, "data_id": data_id, "split_seed": split_seed,
             "weights_file": WEIGHTS, "weights_sha256": _sha256(weights)}
+    meta[DIGEST] = content_digest(meta)
     (folder / META).write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n",
                                encoding="utf-8")
     return folder
 
 
 def read_model_info(folder) -> dict:
-    """The validated ``model.json`` of ``folder`` (format, version, model, keys and the
-    weights' hash checked); raises ModelFolderError."""
+    """The validated ``model.json`` of ``folder`` (format, version, content digest, keys,
+    finite numbers and the weights' hash checked); raises ModelFolderError."""
     folder = Path(folder)
     meta_path = folder / META
     if not folder.is_dir():
@@ -91,9 +147,19 @@ def read_model_info(folder) -> dict:
     if meta.get("format") != FORMAT:
         raise ModelFolderError(f"{meta_path}: field 'format' must be {FORMAT!r}, got "
                                f"{meta.get('format')!r}")
+    if meta.get("version") == 1 and type(meta["version"]) is int:
+        raise ModelFolderError(f"{meta_path}: a version 1 model folder (from before model.json "
+                               f"carried the digest of its own content); this v2vsim reads "
+                               f"version {FORMAT_VERSION} only: retrain the model (v2v train)")
     if meta.get("version") != FORMAT_VERSION:
         raise ModelFolderError(f"{meta_path}: field 'version' is {meta.get('version')!r}, this "
                                f"v2vsim reads version {FORMAT_VERSION}")
+    if meta.get(DIGEST) != content_digest(meta):
+        what = "does not match its content" if DIGEST in meta else "is missing"
+        raise ModelFolderError(f"{meta_path}: field {DIGEST!r} {what}: the folder was modified "
+                               f"after it was written; retrain the model (v2v train) or save "
+                               f"it again (predictor.persistence.save_model) to make a valid "
+                               f"one")
     if set(meta) != _KEYS:
         raise ModelFolderError(f"{meta_path}: fields must be {sorted(_KEYS)}; missing "
                                f"{sorted(_KEYS - set(meta))}, unexpected "
@@ -108,6 +174,9 @@ def read_model_info(folder) -> dict:
         if not isinstance(meta[name], kind) or isinstance(meta[name], bool):
             raise ModelFolderError(f"{meta_path}: field {name!r} must be a JSON "
                                    f"{kind.__name__}, got {meta[name]!r:.60}")
+    bad = _nonfinite_number(meta, "")
+    if bad:
+        raise ModelFolderError(f"{meta_path}: {bad}; a model folder holds finite numbers only")
     weights = folder / WEIGHTS
     if not weights.is_file():
         raise ModelFolderError(f"{weights}: missing")
@@ -132,6 +201,9 @@ def load_model(folder):
     if not (isinstance(tensors, dict) and all(
             isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in tensors.items())):
         raise ModelFolderError(f"{weights}: must hold a dict of name -> tensor")
+    bad = _nonfinite_tensor(tensors)
+    if bad:
+        raise ModelFolderError(f"{weights}: {bad}; a model folder holds finite weights only")
     cls = MODELS[meta["model"]]
     try:
         return cls._restore(meta["config"], meta["stats"], tensors)

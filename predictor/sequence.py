@@ -280,11 +280,9 @@ class GRUPredictor:
     def _restore(cls, config: dict, stats: dict, tensors: dict) -> GRUPredictor:
         self = cls(hidden=config["hidden"], use_context=config["use_context"],
                    train=TrainConfig(**config["train"]), max_windows=config["max_windows"],
-                   n_models=config.get("n_models", 1), dropout=config.get("dropout", 0.0),
-                   skip=config.get("skip", "all"),  # folders from before 'skip': "all"
-                   mirror=config.get("mirror", False), loss_power=config.get("loss_power", 0.0),
-                   reference=config.get("reference", "diff"),  # before 'reference': "diff"
-                   seed=config["seed"])
+                   n_models=config["n_models"], dropout=config["dropout"], skip=config["skip"],
+                   mirror=config["mirror"], loss_power=config["loss_power"],
+                   reference=config["reference"], seed=config["seed"])
         self._validate()
         self.normalizer_ = Normalizer.from_json(stats["normalizer"])
         names = stats["context_names"]

@@ -96,20 +96,6 @@ def test_skip_sees_what_it_is_told(skip, width, data, tmp_path):
     np.testing.assert_array_equal(load_model(tmp_path / skip).predict(test), model.predict(test))
 
 
-def test_folders_from_before_the_new_parameters_load_as_single_full_skip(data, tmp_path):
-    train, val, test = data
-    model = GRUPredictor(hidden=4, train=FAST, n_models=1, skip="all").fit(train, val)
-    save_model(model, tmp_path / "m", data_id="d", split_seed=0)
-    meta_path = tmp_path / "m" / "model.json"
-    meta = json.loads(meta_path.read_text())
-    for key in ("n_models", "dropout", "skip"):
-        del meta["config"][key]
-    meta_path.write_text(json.dumps(meta))
-    back = load_model(tmp_path / "m")
-    assert (back.n_models, back.dropout, back.skip) == (1, 0.0, "all")
-    np.testing.assert_array_equal(back.predict(test), model.predict(test))
-
-
 @pytest.mark.parametrize("params, match", [
     ({"skip": "context"}, r"'skip' parameter of GRUPredictor must be one of \['own', 'all', "
                           r"'none'\]. Got 'context' instead"),

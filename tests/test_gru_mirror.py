@@ -1,11 +1,9 @@
 """GRUPredictor's mirror augmentation, reference extrapolation and loss weighting: the
 mirror plan is the geometric left/right reflection of the inputs and targets, the "cv"
-reference is the ConstantVelocity baseline, persistence keeps the new settings and old
-folders load as before."""
+reference is the ConstantVelocity baseline, and persistence keeps the new settings."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 
 import numpy as np
@@ -157,20 +155,6 @@ def test_new_settings_persist_and_reload_identically(params, data, tmp_path):
     np.testing.assert_array_equal(back.predict(test), model.predict(test))
     again = GRUPredictor(hidden=6, train=FAST, n_models=2, seed=5, **params).fit(train, val)
     np.testing.assert_array_equal(again.predict(test), model.predict(test))
-
-
-def test_folders_from_before_reference_load_as_diff(data, tmp_path):
-    train, val, test = data
-    model = GRUPredictor(hidden=4, train=FAST, n_models=1, reference="diff", seed=1).fit(
-        train, val)
-    save_model(model, tmp_path / "m", data_id="d", split_seed=0)
-    meta = json.loads((tmp_path / "m" / "model.json").read_text())
-    for key in ("mirror", "loss_power", "reference"):
-        meta["config"].pop(key)
-    (tmp_path / "m" / "model.json").write_text(json.dumps(meta))
-    back = load_model(tmp_path / "m")
-    assert back.reference == "diff" and back.mirror is False and back.loss_power == 0.0
-    np.testing.assert_array_equal(back.predict(test), model.predict(test))
 
 
 @pytest.mark.parametrize("params, match", [

@@ -3,6 +3,7 @@ or mismatched is refused with ModelFolderError, and nothing in a folder is execu
 
 from __future__ import annotations
 
+import hashlib
 import json
 import pickle
 
@@ -10,9 +11,9 @@ import numpy as np
 import pytest
 import torch
 
-from predictor import ModelFolderError, TrainConfig
+from predictor import ModelFolderError, PredictorError, TrainConfig
 from predictor.paper import PaperPredictor, PaperResidualPredictor
-from predictor.persistence import load_model, read_model_info, save_model
+from predictor.persistence import content_digest, load_model, read_model_info, save_model
 from predictor.sequence import GRUPredictor
 from tests.nets_data import lane_change_windows
 
@@ -58,14 +59,92 @@ def test_a_paper_model_keeps_its_rnn_inputs(data, tmp_path):
     np.testing.assert_array_equal(back.predict(test), model.predict(test))
 
 
-def _edit(folder, tmp_path, change):
+def _edit(folder, tmp_path, change, *, sign=True):
+    """A copy of model ``folder`` with ``change(meta, copy)`` applied to its model.json,
+    re-signed (``content_sha256`` recomputed, as save_model would) unless ``sign`` is False:
+    a signed edit reaches the semantic checks behind the digest."""
     import shutil
     copy = tmp_path / "copy"
     shutil.copytree(folder, copy)
     meta = json.loads((copy / "model.json").read_text())
     change(meta, copy)
+    if sign:
+        meta["content_sha256"] = content_digest(meta)
     (copy / "model.json").write_text(json.dumps(meta))
     return copy
+
+
+def test_the_saved_json_is_signed_and_a_resigned_copy_still_loads(saved, tmp_path):
+    meta = json.loads((saved[1] / "model.json").read_text())
+    assert meta["version"] == 2 and meta["content_sha256"] == content_digest(meta)
+    load_model(_edit(saved[1], tmp_path, lambda m, f: None, sign=False))  # layout is free
+
+
+@pytest.mark.parametrize("change", [
+    lambda m, f: m.update(data_id="0" * 32),  # would change the split v2v evaluate scores
+    lambda m, f: m.update(split_seed=8),
+    lambda m, f: m["stats"]["normalizer"]["low"].__setitem__(0, -1e9),
+    lambda m, f: m.update(weights_sha256="0" * 64),
+    lambda m, f: m.update(content_sha256="0" * 64),
+])
+def test_an_unsigned_edit_of_the_json_is_refused(saved, tmp_path, change):
+    copy = _edit(saved[1], tmp_path, change, sign=False)
+    with pytest.raises(ModelFolderError, match="'content_sha256' does not match its content: "
+                                               "the folder was modified after it was written; "
+                                               "retrain the model"):
+        read_model_info(copy)
+
+
+def test_a_json_without_digest_or_from_version_1_gets_a_clear_message(saved, tmp_path):
+    copy = _edit(saved[1], tmp_path, lambda m, f: m.pop("content_sha256"), sign=False)
+    with pytest.raises(ModelFolderError, match="'content_sha256' is missing: the folder was "
+                                               "modified after it was written"):
+        load_model(copy)
+
+    def version_1(meta, folder):  # what save_model wrote before the digest
+        meta.pop("content_sha256")
+        meta["version"] = 1
+    copy = _edit(saved[1], tmp_path / "v1", version_1, sign=False)
+    with pytest.raises(ModelFolderError, match="a version 1 model folder .* reads version 2 "
+                                               "only: retrain the model"):
+        load_model(copy)
+
+
+@pytest.mark.parametrize("change, match", [
+    (lambda m, f: m["stats"]["normalizer"]["high"].__setitem__(2, float("nan")),
+     "field 'stats.normalizer.high\\[2\\]' is nan; a model folder holds finite numbers"),
+    (lambda m, f: m["stats"]["normalizer"].update(low=[float("-inf")] * 3),
+     "field 'stats.normalizer.low\\[0\\]' is -inf"),
+    (lambda m, f: m["config"]["train"].update(lr=float("inf")), "field 'config.train.lr' is inf"),
+])
+def test_non_finite_statistics_are_refused_by_name(saved, tmp_path, change, match):
+    with pytest.raises(ModelFolderError, match=match):
+        load_model(_edit(saved[1], tmp_path, change))
+
+
+def _resave_weights(folder, meta, change):
+    tensors = torch.load(folder / "weights.pt", weights_only=True)
+    change(tensors)
+    torch.save(tensors, folder / "weights.pt")
+    meta["weights_sha256"] = hashlib.sha256((folder / "weights.pt").read_bytes()).hexdigest()
+
+
+def test_non_finite_weights_are_refused_by_name_even_with_matching_digests(saved, tmp_path):
+    def poison(meta, folder):
+        _resave_weights(folder, meta, lambda t: t["rnn.rnn.weight_hh_l0"].fill_(float("nan")))
+    with pytest.raises(ModelFolderError, match="weights.pt: weight 'rnn.rnn.weight_hh_l0' "
+                                               "holds 400 non-finite value\\(s\\) of 400"):
+        load_model(_edit(saved[1], tmp_path, poison))
+
+
+def test_save_refuses_non_finite_weights(data, tmp_path):
+    model = PaperPredictor(train=FAST, seed=2).fit(*data[:2])
+    with torch.no_grad():
+        model.narx_.state_dict()[next(iter(model.narx_.state_dict()))].view(-1)[0] = float("inf")
+    with pytest.raises(PredictorError, match="save_model: weight 'narx.* holds 1 non-finite "
+                                             "value\\(s\\) of .*did training diverge"):
+        save_model(model, tmp_path / "m", data_id="d", split_seed=0)
+    assert not (tmp_path / "m").exists()
 
 
 @pytest.mark.parametrize("change, match", [
@@ -111,8 +190,6 @@ class _Boom:
 
 def test_weights_that_would_run_code_are_refused_even_with_a_matching_hash(saved, tmp_path,
                                                                            capsys):
-    import hashlib
-
     def plant(meta, folder):
         payload = pickle.dumps({"x": _Boom()})
         (folder / "weights.pt").write_bytes(payload)
@@ -124,21 +201,15 @@ def test_weights_that_would_run_code_are_refused_even_with_a_matching_hash(saved
 
 
 def test_wrong_tensor_shapes_are_refused(saved, tmp_path):
-    import hashlib
-
     def swap(meta, folder):
-        tensors = torch.load(folder / "weights.pt", weights_only=True)
-        key = next(iter(tensors))
-        tensors[key] = torch.zeros(3, 3)
-        torch.save(tensors, folder / "weights.pt")
-        meta["weights_sha256"] = hashlib.sha256((folder / "weights.pt").read_bytes()).hexdigest()
+        _resave_weights(folder, meta, lambda t: t.update({next(iter(t)): torch.zeros(3, 3)}))
     copy = _edit(saved[1], tmp_path, swap)
     with pytest.raises(ModelFolderError, match="has shape"):
         load_model(copy)
 
 
 def test_save_rejects_unfitted_or_foreign_models(tmp_path):
-    from predictor import ConfigError, PredictorError
+    from predictor import ConfigError
     with pytest.raises(ConfigError, match="not fitted"):
         save_model(PaperPredictor(), tmp_path / "m", data_id="x", split_seed=0)
     with pytest.raises(PredictorError, match="must be one of"):
