@@ -1066,6 +1066,17 @@ def _hints(cls: type) -> dict[str, Any]:
 _BOOKKEEPING = frozenset({"events_nbits", "lights_nbits", "offsets_raw",
                           "explicit_unavailable", "part_ii_repeats", "part_ii_order"})
 
+#: Fields that stand for a J2735 OPTIONAL member (Part II and regional entries included):
+#: reading JSON, leaving one out means absent, as null does. Every other field of an
+#: object must be given, null where it is unavailable (the dataclass defaults are for
+#: Python callers; a JSON object with a key missing is a mistake, not "unavailable").
+_OPTIONAL: dict[type, frozenset[str]] = {
+    BasicSafetyMessage: frozenset({"safety", "special", "supplemental", "regional"}),
+    VehicleSafety: frozenset({"events", "path_history", "path_prediction", "lights"}),
+    PathHistory: frozenset({"initial_position", "gnss_status"}),
+    PathPoint: frozenset({"speed_mps", "accuracy", "heading_deg"}),
+}
+
 
 def _encode(value: Any, tp: Any, key: str, raw: str | None = None) -> Any:
     tp, optional = _split_optional(tp)
@@ -1142,8 +1153,10 @@ def _decode(value: Any, tp: Any, key: str, raw: str | None = None) -> Any:
             sub = f"{key}.{name}".lstrip(".")
             if name in value:
                 kwargs[name] = _decode(value[name], hints[name], sub, f.metadata.get("raw"))
-            elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-                raise J2735EncodeError(f"{sub}: missing", field=sub)
+            elif name not in _BOOKKEEPING and name not in _OPTIONAL.get(tp, ()):
+                nullable = _split_optional(hints[name])[1]
+                raise J2735EncodeError(f"{sub}: missing" + (" (null if unavailable)"
+                                                            if nullable else ""), field=sub)
         return tp(**kwargs)
     if tp == BitString:
         if (not isinstance(value, list) or len(value) != 2 or not isinstance(value[0], str)
@@ -1194,8 +1207,12 @@ def to_jsonable(bsm: BasicSafetyMessage) -> dict:
 def from_jsonable(d: dict) -> BasicSafetyMessage:
     """The message a :func:`to_jsonable` dict describes (its exact inverse).
 
+    Every object must give all its keys (null for unavailable), except those of J2735
+    OPTIONAL members, whose absence means absent, and the bookkeeping keys
+    :func:`to_jsonable` leaves out at their defaults.
+
     Raises:
         J2735EncodeError: an unknown or missing key, or a value of the wrong type; the
-            message names the key (``safety.path_history.points[2].north_m``).
+            message names the key (``safety.path_history.points[2].north_m: missing``).
     """
     return _decode(d, BasicSafetyMessage, "")

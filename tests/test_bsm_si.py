@@ -564,6 +564,90 @@ def test_from_jsonable_refuses_naming_the_key(change, key, message):
     assert info.value.field == key
 
 
+@pytest.mark.parametrize("change, key", [
+    (lambda d: d["safety"]["path_history"].update(points=[{}]),
+     "safety.path_history.points[0].north_m"),
+    (lambda d: d.update(accuracy={}), "accuracy.semi_major_m"),
+    (lambda d: d["safety"]["path_history"]["points"][0].update(accuracy={}),
+     "safety.path_history.points[0].accuracy.semi_major_m"),
+    (lambda d: d.update(accel={}), "accel.lon_mps2"),
+    (lambda d: d["brakes"].pop("abs"), "brakes.abs"),
+    (lambda d: d.pop("sec_mark_ms"), "sec_mark_ms"),
+    (lambda d: d["safety"]["path_prediction"].pop("radius_m"), "safety.path_prediction.radius_m"),
+])
+def test_a_missing_nested_key_is_refused_naming_its_path(change, key):
+    d = json.loads(json.dumps(to_jsonable(HAND)))
+    change(d)
+    with pytest.raises(J2735EncodeError) as info:
+        from_jsonable(d)
+    assert str(info.value) == f"{key}: missing (null if unavailable)"
+    assert info.value.field == key
+
+
+#: Each JSON object of HAND's form, its ASN.1 type and its keys' members there.
+_ASN_MEMBERS = {
+    "": ("BSMcoreData", {"msg_cnt": "msgCnt", "temporary_id": "id", "sec_mark_ms": "secMark",
+                         "lat_deg": "lat", "lon_deg": "long", "elevation_m": "elev",
+                         "accuracy": "accuracy", "transmission": "transmission",
+                         "speed_mps": "speed", "heading_deg": "heading",
+                         "steering_wheel_angle_deg": "angle", "accel": "accelSet",
+                         "brakes": "brakes", "width_m": "size", "length_m": "size"},
+         "BasicSafetyMessage", {"safety": "partII", "special": "partII",
+                                "supplemental": "partII", "regional": "regional"}),
+    "accuracy": ("PositionalAccuracy", {"semi_major_m": "semiMajor", "semi_minor_m": "semiMinor",
+                                        "orientation_deg": "orientation"}),
+    "accel": ("AccelerationSet4Way", {"lon_mps2": "long", "lat_mps2": "lat", "vert_mps2": "vert",
+                                      "yaw_rate_dps": "yaw"}),
+    "brakes": ("BrakeSystemStatus", {"wheel_brakes": "wheelBrakes", "traction": "traction",
+                                     "abs": "abs", "scs": "scs", "brake_boost": "brakeBoost",
+                                     "aux_brakes": "auxBrakes"}),
+    "safety": ("VehicleSafetyExtensions", {"events": "events", "path_history": "pathHistory",
+                                           "path_prediction": "pathPrediction",
+                                           "lights": "lights"}),
+    "safety.path_history": ("PathHistory", {"initial_position": "initialPosition",
+                                            "gnss_status": "currGNSSstatus",
+                                            "points": "crumbData"}),
+    "safety.path_history.points.0": ("PathHistoryPoint", {
+        "north_m": "latOffset", "east_m": "lonOffset", "up_m": "elevationOffset",
+        "age_s": "timeOffset", "speed_mps": "speed", "accuracy": "posAccuracy",
+        "heading_deg": "heading"}),
+    "safety.path_prediction": ("PathPrediction", {"radius_m": "radiusOfCurve",
+                                                  "confidence_pct": "confidence"}),
+}
+
+
+def _at(d: dict, path: str):
+    for step in filter(None, path.split(".")):
+        d = d[int(step)] if step.isdigit() else d[step]
+    return d
+
+
+def test_exactly_the_keys_of_optional_asn1_members_may_be_left_out():
+    asn1tools = pytest.importorskip("asn1tools")
+    from asn import module_paths
+
+    types = asn1tools.parse_files([str(p) for p in module_paths()])["DSRC"]["types"]
+
+    def optional(type_name, members):
+        names = {m["name"] for m in types[type_name]["members"] if m and m.get("optional")}
+        return {key for key, member in members.items() if member in names}
+
+    full = json.loads(json.dumps(to_jsonable(HAND)))
+    for path, (type_name, members, *outer) in _ASN_MEMBERS.items():
+        keys = set(_at(full, path)) - B._BOOKKEEPING
+        assert keys == set(members) | set(outer[1] if outer else ()), path
+        may_be_absent = optional(type_name, members) | (optional(*outer) if outer else set())
+        for key in keys:
+            absent, null = json.loads(json.dumps(full)), json.loads(json.dumps(full))
+            del _at(absent, path)[key]
+            _at(null, path)[key] = None
+            if key in may_be_absent:
+                assert from_jsonable(absent) == from_jsonable(null), f"{path}.{key}"
+            else:
+                with pytest.raises(J2735EncodeError, match=f"{key}: missing"):
+                    from_jsonable(absent)
+
+
 def test_to_jsonable_refuses_wrong_types_naming_the_key():
     with pytest.raises(J2735EncodeError, match=r"^accel\.yaw_rate_dps: expected a number"):
         to_jsonable(_with(accel=AccelerationSet(yaw_rate_dps="fast")))
