@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from . import units as U
-from .errors import J2735DecodeError, J2735EncodeError, J2735Error
+from .errors import J2735DecodeError, J2735EncodeError, J2735Error, shown
 from .jsonio import raw_from_jsonable, raw_to_jsonable
 from .message_ids import BSM_MESSAGE_ID, PART_II_TYPES
 
@@ -449,7 +449,7 @@ class _Members:
             if keys == self._needed or (keys <= self._allowed and keys >= self._needed):
                 return raw
         else:
-            raise J2735DecodeError(f"{path}: expected a mapping, got {raw!r:.80}", field=path)
+            raise J2735DecodeError(f"{path}: expected a mapping, got {shown(raw)}", field=path)
         for key in raw:
             if key not in self.names:
                 raise J2735DecodeError(f"{path}.{key}: unexpected member; expected "
@@ -492,7 +492,7 @@ def _enum_to_raw(value: Any, names: tuple[str, ...], path: str) -> str:
     if not isinstance(value, str) or value not in names or value == "unavailable":
         hint = " (use None for unavailable)" if value == "unavailable" else ""
         allowed = ", ".join(n for n in names if n != "unavailable")
-        raise J2735EncodeError(f"{path}: {value!r} is not one of {allowed} or None{hint}",
+        raise J2735EncodeError(f"{path}: {shown(value)} is not one of {allowed} or None{hint}",
                                field=path, value=value)
     return value
 
@@ -503,7 +503,7 @@ def _bits_from_raw(value: Any, names: tuple[str, ...], path: str,
     if (not isinstance(value, tuple) or len(value) != 2 or not isinstance(value[0], bytes)
             or type(value[1]) is not int or len(value[0]) != (value[1] + 7) // 8
             or value[1] < 0):
-        raise J2735DecodeError(f"{path}: expected (bytes, number_of_bits), got {value!r:.80}",
+        raise J2735DecodeError(f"{path}: expected (bytes, number_of_bits), got {shown(value)}",
                                field=path)
     data, nbits = value
     if size is not None and nbits != size:
@@ -524,7 +524,7 @@ def _bits_from_raw(value: Any, names: tuple[str, ...], path: str,
 
 def _bit_indices(set_names: Any, names: tuple[str, ...], path: str) -> list[int]:
     if isinstance(set_names, (str, bytes)) or not isinstance(set_names, (tuple, list)):
-        raise J2735EncodeError(f"{path}: expected a tuple of bit names, got {set_names!r:.80}",
+        raise J2735EncodeError(f"{path}: expected a tuple of bit names, got {shown(set_names)}",
                                field=path, value=set_names)
     out = []
     for name in set_names:
@@ -563,7 +563,7 @@ def _check_bitstring(value: Any, path: str, size: int) -> BitString:
 
 def _octets_to_raw(value: Any, size: int, path: str) -> bytes:
     if not isinstance(value, (bytes, bytearray, memoryview)) or len(value) != size:
-        raise J2735EncodeError(f"{path}: {value!r:.80} is not {size} bytes", field=path,
+        raise J2735EncodeError(f"{path}: {shown(value)} is not {size} bytes", field=path,
                                value=value)
     return bytes(value)
 
@@ -695,7 +695,7 @@ def _safety_from_raw(raw: Any, frame_lat: float | None) -> VehicleSafety:
         crumbs = ph["crumbData"]
         if not isinstance(crumbs, list):
             raise J2735DecodeError(f"{_HISTORY_PATH}.crumbData: expected a list, got "
-                                   f"{crumbs!r:.80}", field=f"{_HISTORY_PATH}.crumbData")
+                                   f"{shown(crumbs)}", field=f"{_HISTORY_PATH}.crumbData")
         gnss = None
         if "currGNSSstatus" in ph:
             _bits_from_raw(ph["currGNSSstatus"], (), _GNSS_PATH, 8)
@@ -741,7 +741,7 @@ def _part_from_raw(part: Any, i: int) -> tuple[int, dict]:
     if not isinstance(content, dict):
         path = f"value.partII[{i}]"
         raise J2735DecodeError(f"{path}.partII-Value: expected the decoded "
-                               f"{PART_II_TYPES[pid]}, got {content!r:.80}",
+                               f"{PART_II_TYPES[pid]}, got {shown(content)}",
                                field=f"{path}.partII-Value")
     return pid, content
 
@@ -761,7 +761,7 @@ def from_raw(frame: dict) -> BasicSafetyMessage:
     core = _CORE.check(value["coreData"], "coreData")
     temporary_id = core["id"]
     if not isinstance(temporary_id, bytes) or len(temporary_id) != 4:
-        raise J2735DecodeError(f"coreData.id: {temporary_id!r:.80} is not 4 bytes",
+        raise J2735DecodeError(f"coreData.id: {shown(temporary_id)} is not 4 bytes",
                                field="coreData.id")
     lat = U.LATITUDE.to_si(core["lat"])
     accel = _ACCEL.check(core["accelSet"], "coreData.accelSet")
@@ -776,7 +776,7 @@ def from_raw(frame: dict) -> BasicSafetyMessage:
         parts = value["partII"]
         if not isinstance(parts, list) or not parts:
             raise J2735DecodeError(f"value.partII: expected a list of 1 to 8 entries, got "
-                                   f"{parts!r:.80}", field="value.partII")
+                                   f"{shown(parts)}", field="value.partII")
         for i, part in enumerate(parts):
             pid, content = _part_from_raw(part, i)
             seen = pid in order
@@ -818,7 +818,7 @@ def _accuracy_to_raw(acc: Any, path: str, scales: tuple[U.Scale, ...]) -> dict:
     """The raw PositionalAccuracy at ``path``; ``scales`` (major, minor, orientation) are the
     members' scales, whose paths the messages name."""
     if not isinstance(acc, PositionalAccuracy):
-        raise J2735EncodeError(f"{path}: expected a PositionalAccuracy, got {acc!r:.80}",
+        raise J2735EncodeError(f"{path}: expected a PositionalAccuracy, got {shown(acc)}",
                                field=path, value=acc)
     major, minor, orient = scales
     return {"semiMajor": major.to_count(acc.semi_major_m),
@@ -832,13 +832,13 @@ def _point_to_raw(p: Any, tangent: U.LocalTangent | None) -> dict:
     path (``crumbData.latOffset``)."""
     path = U.PATH_POINT
     if not isinstance(p, PathPoint):
-        raise J2735EncodeError(f"{path}: expected a PathPoint, got {p!r:.80}", field=path,
+        raise J2735EncodeError(f"{path}: expected a PathPoint, got {shown(p)}", field=path,
                                value=p)
     if p.offsets_raw is not None:
         pair = p.offsets_raw
         if (not isinstance(pair, tuple) or len(pair) != 2
                 or not all(type(c) is int and -131072 <= c <= 131071 for c in pair)):
-            raise J2735EncodeError(f"{path}: offsets_raw {pair!r:.80} is not two counts in "
+            raise J2735EncodeError(f"{path}: offsets_raw {shown(pair)} is not two counts in "
                                    f"[-131072, 131071]", field=path, value=pair)
         lat_c, lon_c = pair
     elif p.north_m is None and p.east_m is None:
@@ -855,7 +855,7 @@ def _point_to_raw(p: Any, tangent: U.LocalTangent | None) -> dict:
     explicit = p.explicit_unavailable
     if explicit.__class__ is not tuple or explicit:  # not the usual (): check it
         if not isinstance(explicit, tuple) or any(k not in _EXPLICIT for k in explicit):
-            raise J2735EncodeError(f"{path}: explicit_unavailable {explicit!r:.80} is not a "
+            raise J2735EncodeError(f"{path}: explicit_unavailable {shown(explicit)} is not a "
                                    f"tuple of {', '.join(_EXPLICIT)}", field=path,
                                    value=explicit)
     if p.speed_mps is not None or "speed" in explicit:
@@ -880,7 +880,7 @@ def _flags_to_raw(names: Any, nbits: Any, bit_names: tuple[str, ...], root: int,
 
 def _safety_to_raw(s: Any, frame_lat: float | None) -> dict:
     if not isinstance(s, VehicleSafety):
-        raise J2735EncodeError(f"{_VSE}: expected a VehicleSafety, got {s!r:.80}", field=_VSE,
+        raise J2735EncodeError(f"{_VSE}: expected a VehicleSafety, got {shown(s)}", field=_VSE,
                                value=s)
     out: dict[str, Any] = {}
     if s.events is not None:
@@ -889,12 +889,13 @@ def _safety_to_raw(s: Any, frame_lat: float | None) -> dict:
     if s.path_history is not None:
         ph, ph_path = s.path_history, _HISTORY_PATH
         if not isinstance(ph, PathHistory):
-            raise J2735EncodeError(f"{ph_path}: expected a PathHistory, got {ph!r:.80}",
+            raise J2735EncodeError(f"{ph_path}: expected a PathHistory, got {shown(ph)}",
                                    field=ph_path, value=ph)
         points = ph.points
         if not isinstance(points, tuple) or not 1 <= len(points) <= 23:
+            given = len(points) if isinstance(points, tuple) else shown(points)
             raise J2735EncodeError(f"{ph_path}.crumbData: points must be a tuple of 1 to 23 "
-                                   f"PathPoints, got {points!r:.80}",
+                                   f"PathPoints, got {given}",
                                    field=f"{ph_path}.crumbData", value=points)
         raw_ph: dict[str, Any] = {}
         if ph.initial_position is not None:
@@ -907,7 +908,7 @@ def _safety_to_raw(s: Any, frame_lat: float | None) -> dict:
         pp = s.path_prediction
         if not isinstance(pp, PathPrediction):
             raise J2735EncodeError(f"{_PREDICTION_PATH}: expected a PathPrediction, got "
-                                   f"{pp!r:.80}", field=_PREDICTION_PATH, value=pp)
+                                   f"{shown(pp)}", field=_PREDICTION_PATH, value=pp)
         out["pathPrediction"] = {"radiusOfCurve": U.RADIUS_OF_CURVE.to_count(pp.radius_m),
                                  "confidence": U.CONFIDENCE.to_count(pp.confidence_pct)}
     if s.lights is not None:
@@ -931,9 +932,9 @@ def to_raw(bsm: BasicSafetyMessage) -> dict:
     accel, brakes = bsm.accel, bsm.brakes
     if not isinstance(accel, AccelerationSet):
         raise J2735EncodeError(f"coreData.accelSet: expected an AccelerationSet, got "
-                               f"{accel!r:.80}", field="coreData.accelSet", value=accel)
+                               f"{shown(accel)}", field="coreData.accelSet", value=accel)
     if not isinstance(brakes, BrakeStatus):
-        raise J2735EncodeError(f"coreData.brakes: expected a BrakeStatus, got {brakes!r:.80}",
+        raise J2735EncodeError(f"coreData.brakes: expected a BrakeStatus, got {shown(brakes)}",
                                field="coreData.brakes", value=brakes)
     wheel = _lookup(_WHEEL_BRAKES_RAW, brakes.wheel_brakes)  # names in bit order, else None
     wheel_bits = None if wheel else _bit_indices(brakes.wheel_brakes, WHEEL_BRAKE_BITS,
@@ -976,7 +977,7 @@ def to_raw(bsm: BasicSafetyMessage) -> dict:
         if raw is not None:
             if not isinstance(raw, dict):
                 raise J2735EncodeError(f"{name}: expected the raw {PART_II_TYPES[pid]} "
-                                       f"mapping, got {raw!r:.80}", field=name, value=raw)
+                                       f"mapping, got {shown(raw)}", field=name, value=raw)
             parts[pid] = _copy(raw)
     repeats = bsm.part_ii_repeats
     if repeats.__class__ is not tuple or repeats:  # not the usual (): check it
@@ -984,13 +985,13 @@ def to_raw(bsm: BasicSafetyMessage) -> dict:
                 isinstance(e, dict) and set(e) == {"partII-Id", "partII-Value"}
                 and e["partII-Id"] in PART_II_TYPES and isinstance(e["partII-Value"], dict)
                 for e in repeats):
-            raise J2735EncodeError(f"part_ii_repeats: {repeats!r:.80} is not a tuple of raw "
+            raise J2735EncodeError(f"part_ii_repeats: {shown(repeats)} is not a tuple of raw "
                                    f"{{'partII-Id', 'partII-Value'}} entries",
                                    field="part_ii_repeats", value=repeats)
     order = bsm.part_ii_order
     if order.__class__ is not tuple or order:  # not the usual (): check it
         if not isinstance(order, tuple) or any(pid not in PART_II_TYPES for pid in order):
-            raise J2735EncodeError(f"part_ii_order: {order!r:.80} is not a tuple of ids from "
+            raise J2735EncodeError(f"part_ii_order: {shown(order)} is not a tuple of ids from "
                                    f"{sorted(PART_II_TYPES)}", field="part_ii_order",
                                    value=order)
     entries = [{"partII-Id": pid, "partII-Value": parts[pid]} for pid in sorted(parts)]
@@ -1007,7 +1008,7 @@ def to_raw(bsm: BasicSafetyMessage) -> dict:
         value["partII"] = entries
     if bsm.regional is not None:
         if not isinstance(bsm.regional, list):
-            raise J2735EncodeError(f"regional: expected a list, got {bsm.regional!r:.80}",
+            raise J2735EncodeError(f"regional: expected a list, got {shown(bsm.regional)}",
                                    field="regional", value=bsm.regional)
         value["regional"] = _copy(bsm.regional)
     return {"messageId": BSM_MESSAGE_ID, "value": value}
@@ -1042,7 +1043,7 @@ def _raw_from_json(kind: str, value: Any, key: str) -> Any:
 
 
 def _json_fail(key: str, what: str, value: Any) -> J2735EncodeError:
-    return J2735EncodeError(f"{key}: {what}, got {value!r:.80}", field=key, value=value)
+    return J2735EncodeError(f"{key}: {what}, got {shown(value)}", field=key, value=value)
 
 
 def _split_optional(tp: Any) -> tuple[Any, bool]:

@@ -20,7 +20,7 @@ from typing import Any
 
 from asn1tools.codecs import ErrorWithLocation, uper
 
-from .errors import J2735DecodeError, J2735EncodeError
+from .errors import J2735DecodeError, J2735EncodeError, shown
 from .message_ids import BSM_MESSAGE_ID, PART_II_TYPES, message_type_name
 from .spec import Decoder, type_node
 
@@ -136,7 +136,7 @@ def _encode_node(node, value, prefix: str) -> bytes:
                                value=value) from None
     except (TypeError, KeyError, ValueError, AttributeError, IndexError) as exc:
         raise J2735EncodeError(f"{prefix or node.name}: cannot encode {node.name} from "
-                               f"{value!r:.200} ({type(exc).__name__}: {exc})",
+                               f"{shown(value)} ({type(exc).__name__}: {exc})",
                                field=prefix, value=value) from None
     return bytes(encoder.as_bytearray())
 
@@ -158,19 +158,19 @@ def encode_raw(frame: RawFrame) -> bytes:
                                field="messageId", value=message_id)
     bsm = frame.get("value")
     if not isinstance(bsm, dict):
-        raise J2735EncodeError(f"value: expected a BasicSafetyMessage mapping, got {bsm!r:.80}",
+        raise J2735EncodeError(f"value: expected a BasicSafetyMessage mapping, got {shown(bsm)}",
                                field="value", value=bsm)
     parts = bsm.get("partII")
     if parts is not None:
         if not isinstance(parts, (list, tuple)):
-            raise J2735EncodeError(f"value.partII: expected a list, got {parts!r:.80}",
+            raise J2735EncodeError(f"value.partII: expected a list, got {shown(parts)}",
                                    field="value.partII", value=parts)
         encoded_parts = []
         for index, part in enumerate(parts):
             prefix = f"value.partII[{index}]"
             if not isinstance(part, dict) or set(part) != {"partII-Id", "partII-Value"}:
                 raise J2735EncodeError(f"{prefix}: expected {{'partII-Id', 'partII-Value'}}, "
-                                       f"got {part!r:.80}", field=prefix, value=part)
+                                       f"got {shown(part)}", field=prefix, value=part)
             node = _PART_II.get(part["partII-Id"])
             if node is None:
                 raise J2735EncodeError(

@@ -14,7 +14,7 @@ from typing import Any
 
 from asn1tools.codecs import per
 
-from .errors import J2735EncodeError
+from .errors import J2735EncodeError, shown
 from .message_ids import PART_II_TYPES
 from .spec import type_node, xer_specification
 
@@ -43,7 +43,7 @@ def _fail(path: str, message: str, value: Any) -> J2735EncodeError:
 def _hex(value: Any, path: str) -> bytes:
     if not isinstance(value, str) or not _HEX.fullmatch(value):
         raise _fail(path, f"expected a hex string with an even number of digits, got "
-                          f"{value!r:.80}", value)
+                          f"{shown(value)}", value)
     return bytes.fromhex(value)
 
 
@@ -67,7 +67,7 @@ def _open_type_node(parent: dict, member: str, path: str):
 def _from_json(node, value: Any, path: str) -> Any:
     if isinstance(node, per.Sequence):
         if not isinstance(value, dict):
-            raise _fail(path, f"expected an object ({node.name}), got {value!r:.80}", value)
+            raise _fail(path, f"expected an object ({node.name}), got {shown(value)}", value)
         members = {m.name: m for m in [*node.root_members, *(node.additions or ())]}
         unknown = sorted(set(value) - set(members))
         if unknown:
@@ -85,7 +85,7 @@ def _from_json(node, value: Any, path: str) -> Any:
         return out
     if isinstance(node, per.ArrayType):
         if not isinstance(value, list):
-            raise _fail(path, f"expected a list, got {value!r:.80}", value)
+            raise _fail(path, f"expected a list, got {shown(value)}", value)
         return [_from_json(node.element_type, item, f"{path}[{i}]")
                 for i, item in enumerate(value)]
     if isinstance(node, per.OctetString):
@@ -93,7 +93,7 @@ def _from_json(node, value: Any, path: str) -> Any:
     if isinstance(node, per.BitString):
         if (not isinstance(value, list) or len(value) != 2 or type(value[1]) is not int
                 or value[1] < 0):
-            raise _fail(path, f"expected [hex, number_of_bits], got {value!r:.80}", value)
+            raise _fail(path, f"expected [hex, number_of_bits], got {shown(value)}", value)
         data = _hex(value[0], path)
         if len(data) != (value[1] + 7) // 8:
             raise _fail(path, f"{len(data)} bytes of hex do not hold exactly {value[1]} bits",

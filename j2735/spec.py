@@ -32,6 +32,8 @@ from asn1tools.codecs import (DecodeError, EncodeError, ErrorWithLocation, OutOf
 
 from asn import module_paths
 
+from .errors import shown
+
 __all__ = ["Decoder", "specification", "type_node", "xer_specification"]
 
 
@@ -111,7 +113,7 @@ class _CheckedInteger(uper.Integer):
 
     def encode(self, data, encoder):
         if type(data) is not int:
-            raise EncodeError(f"expected an integer in {_range_text(self)}, got {data!r}")
+            raise EncodeError(f"expected an integer in {_range_text(self)}, got {shown(data)}")
         if not self.minimum <= data <= self.maximum:
             raise EncodeError(f"{data} is outside {_range_text(self)}")
         encoder.append_non_negative_binary_integer(data - self.minimum, self.number_of_bits)
@@ -133,7 +135,7 @@ class _CheckedArray(uper.SequenceOf):
 
     def encode(self, data, encoder):
         if not isinstance(data, (list, tuple)):
-            raise EncodeError(f"expected a list, got {data!r:.80}")
+            raise EncodeError(f"expected a list, got {shown(data)}")
         if not self.minimum <= len(data) <= self.maximum:
             raise EncodeError(f"{len(data)} elements is outside SIZE {_range_text(self)}")
         super().encode(data, encoder)
@@ -154,7 +156,7 @@ class _CheckedOctetString(uper.OctetString):
 
     def encode(self, data, encoder):
         if not isinstance(data, (bytes, bytearray)):
-            raise EncodeError(f"expected bytes, got {data!r:.80}")
+            raise EncodeError(f"expected bytes, got {shown(data)}")
         if not self.minimum <= len(data) <= self.maximum:
             raise EncodeError(f"{len(data)} octets is outside SIZE {_range_text(self)}")
         super().encode(data, encoder)
@@ -212,7 +214,7 @@ def _check_bits(data, size: tuple[int, int] | None) -> tuple[bytes, int]:
     """A ``(bytes, number_of_bits)`` BIT STRING value checked for shape and size."""
     if (type(data) is not tuple or len(data) != 2 or not isinstance(data[0], bytes)
             or type(data[1]) is not int):
-        raise EncodeError(f"expected (bytes, number_of_bits), got {data!r:.80}")
+        raise EncodeError(f"expected (bytes, number_of_bits), got {shown(data)}")
     value, number_of_bits = data
     if number_of_bits < 0 or len(value) != (number_of_bits + 7) // 8:
         raise EncodeError(f"{len(value)} bytes do not hold exactly {number_of_bits} bits")
@@ -238,7 +240,7 @@ class _CheckedSequence(per.Sequence):
 
     def encode(self, data, encoder):
         if type(data) is not dict:
-            raise EncodeError(f"expected a mapping, got {data!r:.80}")
+            raise EncodeError(f"expected a mapping, got {shown(data)}")
         names = self.member_names
         if not data.keys() <= names:
             unknown = sorted(set(data) - names)[0]
@@ -332,7 +334,7 @@ class _CheckedEnumerated(per.Enumerated):
                 self.additions_data_to_index is None or data not in self.additions_data_to_index):
             allowed = ", ".join(self.root_index_to_data[i]
                                 for i in sorted(self.root_index_to_data))
-            raise EncodeError(f"{data!r:.80} is not one of {allowed}")
+            raise EncodeError(f"{shown(data)} is not one of {allowed}")
         super().encode(data, encoder)
 
 
@@ -341,7 +343,7 @@ class _CheckedBoolean(per.Boolean):
 
     def encode(self, data, encoder):
         if type(data) is not bool:
-            raise EncodeError(f"expected true or false, got {data!r:.80}")
+            raise EncodeError(f"expected true or false, got {shown(data)}")
         super().encode(data, encoder)
 
 

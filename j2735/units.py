@@ -30,7 +30,7 @@ from decimal import Decimal
 from fractions import Fraction
 from typing import NoReturn
 
-from .errors import J2735DecodeError, J2735EncodeError
+from .errors import J2735DecodeError, J2735EncodeError, shown
 
 __all__ = [
     "Scale",
@@ -234,7 +234,7 @@ class Scale:
             if isinstance(n, bool) or not isinstance(n, numbers.Integral):
                 path = field or self.path
                 raise J2735DecodeError(
-                    f"{path}: {n!r} is a {type(n).__name__}, not an integer count in "
+                    f"{path}: {shown(n)} is a {type(n).__name__}, not an integer count in "
                     f"[{self.lo}, {self.hi}]",
                     field=path,
                 )
@@ -328,7 +328,7 @@ class Scale:
         path = field or self.path
         number = isinstance(x, numbers.Real) and not isinstance(x, bool)
         unit = f" {self.unit}" if self.unit and number else ""
-        raise J2735EncodeError(f"{path}: {x!r}{unit} {what} {self._range_text}",
+        raise J2735EncodeError(f"{path}: {shown(x)}{unit} {what} {self._range_text}",
                                field=path, value=x)
 
 

@@ -200,6 +200,33 @@ def test_encode_errors_name_field_value_and_range(mutate, message):
         encode_raw(frame)
 
 
+@pytest.mark.parametrize("value, text", [
+    ([1, 2], "[1, 2]"),
+    ({}, "{}"),
+    ("x" * 100, "'" + "x" * 59 + "... (100 characters)"),
+    (b"\x00" * 40, "b'" + "\\x00" * 14 + "\\x... (40 bytes)"),
+    (list(range(100)), "a list of 100 items (int)"),
+    ((1, "a") * 30, "a tuple of 60 items"),
+    ({f"key{i}": i for i in range(30)}, "a dict of 30 keys (key0, key1, key2, key3, key4, key5, "
+                                        "key6, key7, key8, key9, ...)"),
+])
+def test_messages_show_a_value_in_one_short_line(value, text):
+    from j2735.errors import shown
+    assert shown(value) == text
+
+
+def test_encode_errors_never_echo_a_whole_container():
+    frame = _frame_tree()
+    frame["value"]["coreData"]["accelSet"] = list(range(1000))
+    with pytest.raises(J2735EncodeError) as info:
+        encode_raw(frame)
+    assert str(info.value) == "value.coreData.accelSet: expected a mapping, got a list of " \
+                              "1000 items (int)"
+    frame["value"] = [{"coreData": i} for i in range(1000)]
+    with pytest.raises(J2735EncodeError, match="got a list of 1000 items \\(dict\\)$"):
+        encode_raw(frame)
+
+
 def test_errors_share_one_root():
     assert issubclass(J2735DecodeError, J2735Error)
     assert issubclass(J2735EncodeError, J2735Error)
