@@ -178,9 +178,10 @@ def test_not_a_folder_and_bad_json(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(ModelFolderError, match="model.json: missing"):
         load_model(tmp_path / "empty")
-    (tmp_path / "empty" / "model.json").write_text("{not json")
-    with pytest.raises(ModelFolderError, match="not valid JSON"):
-        load_model(tmp_path / "empty")
+    for text in ("{not json", "[" * 100_000):
+        (tmp_path / "empty" / "model.json").write_text(text)
+        with pytest.raises(ModelFolderError, match="not valid JSON"):
+            load_model(tmp_path / "empty")
 
 
 class _Boom:
