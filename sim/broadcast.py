@@ -18,29 +18,40 @@ returns the log and the host's :class:`Receptions`: per sender, each received fr
 content time (secMark, unwrapped against the arrival time), arrival time and decoded
 values. A received frame is looked up by its exact bytes among the frames decoded once:
 the same bytes decode to the same values, so this is :func:`j2735.decode` memoised.
+
+Batches over scenarios (``v2v channel simulate --data``, ``v2v reconstruct``, the sweep,
+training on received histories) keep going past a scenario that cannot be put on the air
+or rebuilt: each scenario's steps run through :func:`attempt`, which files one of our
+errors (:data:`SCENARIO_ERRORS`) under the scenario's id in an ``errors`` list (a
+:class:`Skipped` to report each at once) and skips the scenario.
 """
 
 from __future__ import annotations
 
+import json
 import math
+import sys
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
 import j2735
-from channel import LatencyModel, ReceptionLog, simulate
+from channel import ChannelError, LatencyModel, ReceptionLog, simulate
 from j2735.batch import decode_part_i_columns, encode_part_i_batch
+from predictor.errors import PredictorError
 from predictor.signals import DT_S, INDEX, SIGNALS
 
 from .dataset import Dataset
 from .geodesy import LocalFrame, Origin
 from .sensors import SensorError, SensorNoise, parse_sensor, sensor_rng
 
-__all__ = ["ScenarioFrames", "Receptions", "BroadcastError", "encode_scenario",
-           "scenario_frames", "on_air", "broadcast", "receptions"]
+__all__ = ["ScenarioFrames", "Receptions", "BroadcastError", "SCENARIO_ERRORS", "Skipped",
+           "attempt", "encode_scenario", "iter_frames", "scenario_frames", "receiver_of",
+           "on_air", "broadcast", "receptions"]
 
 #: Trajectory columns -> :func:`j2735.batch.encode_part_i_batch` SI columns.
 _COLUMNS = {
@@ -61,6 +72,58 @@ each comes from."""
 
 class BroadcastError(ValueError):
     """A scenario cannot be put on the air (names the scenario, vehicle, time and field)."""
+
+
+SCENARIO_ERRORS: tuple[type[Exception], ...] = (BroadcastError, ChannelError,
+                                                j2735.J2735Error, PredictorError)
+"""Our error types that, raised by one scenario's step of a batch, mean that scenario
+cannot be put on the air or rebuilt: :func:`attempt` skips it. Anything else (a bug, a
+full disk) still stops the batch."""
+
+_T = TypeVar("_T")
+
+
+def attempt(errors: list | None, scenario_id: str, step: Callable[..., _T], /, *args,
+            **kwargs) -> _T | None:
+    """``step(*args, **kwargs)``, one step of scenario ``scenario_id`` in a batch.
+
+    With ``errors`` a list, one of :data:`SCENARIO_ERRORS` skips the scenario: the pair
+    ``(scenario_id, message)`` is appended to it (the message names the scenario) and None
+    returned. With ``errors`` None the error is raised."""
+    if errors is None:
+        return step(*args, **kwargs)
+    try:
+        return step(*args, **kwargs)
+    except SCENARIO_ERRORS as exc:
+        message = str(exc)
+        if not message.startswith(f"scenario {scenario_id}"):
+            message = f"scenario {scenario_id}: {message}"
+        errors.append((scenario_id, message))
+        return None
+
+
+class Skipped(list):
+    """The scenarios a batch left out: ``(scenario_id, message)`` pairs in the order they
+    failed, to pass as ``errors=``. ``report``, when given, is called with each pair as it
+    is added (to tell the user at once, not after the whole batch)."""
+
+    def __init__(self, report: Callable[[str, str], None] | None = None) -> None:
+        super().__init__()
+        self._report = report
+
+    def append(self, item: tuple[str, str]) -> None:
+        super().append(item)
+        if self._report is not None:
+            self._report(*item)
+
+    @classmethod
+    def printed(cls, stream=None) -> Skipped:
+        """One that prints each skipped scenario as the CLI reports a bad record: one JSON
+        line ``{"scenario": ID, "error": MESSAGE}`` on ``stream`` (default stdout)."""
+        def report(scenario_id: str, message: str) -> None:
+            print(json.dumps({"scenario": scenario_id, "error": message}),
+                  file=stream or sys.stdout, flush=True)
+        return cls(report)
 
 
 @dataclass(frozen=True, eq=False)
@@ -207,6 +270,9 @@ def encode_scenario(table: pa.Table, scenario: dict[str, Any], *, epoch_s: float
         sensor = parse_sensor(sensor)
     except SensorError as exc:
         raise BroadcastError(f"scenario {sid}: {exc}") from None
+    if table.num_rows == 0:
+        raise BroadcastError(f"scenario {sid}: no trajectory rows, so no vehicle to put on "
+                             f"the air")
     origin = Origin(scenario["origin_lat_deg"], scenario["origin_lon_deg"],
                     scenario["origin_height_m"])
     cols = {name: table.column(name).to_numpy(zero_copy_only=False) for name in
@@ -298,30 +364,32 @@ def _decode_into(encoded: list[bytes], k: np.ndarray, out: np.ndarray, marks: np
     sigma[k] = cols["semi_major_m"]
 
 
-def scenario_frames(ds: Dataset, *, epoch_s: float = 0.0, scenario_ids=None,
-                    errors: list | None = None, sensor: SensorNoise | str | None = None,
-                    sensor_seed: int = 0) -> list[ScenarioFrames]:
-    """:func:`encode_scenario` for every scenario of ``ds`` (or those of ``scenario_ids``),
-    in scenario order, with the senders' ``sensor`` errors seeded by ``sensor_seed``. With
-    ``errors`` a list, a scenario that cannot be sent is appended to it as
-    ``(scenario_id, message)`` and skipped; otherwise its error is raised."""
+def iter_frames(ds: Dataset, *, epoch_s: float = 0.0, scenario_ids=None,
+                errors: list | None = None, sensor: SensorNoise | str | None = None,
+                sensor_seed: int = 0) -> Iterator[ScenarioFrames]:
+    """:func:`encode_scenario` for each scenario of ``ds``, one at a time: in scenario
+    order, or in the order of ``scenario_ids`` (each once; ids not in ``ds`` are ignored),
+    with the senders' ``sensor`` errors seeded by ``sensor_seed``. With ``errors`` a list,
+    a scenario that cannot be sent is filed there and skipped (:func:`attempt`); otherwise
+    its error is raised."""
     sensor = parse_sensor(sensor)
     traj = ds.trajectories
-    wanted = None if scenario_ids is None else set(scenario_ids)
-    scenarios = [row for row in ds.scenarios.to_pylist()
-                 if wanted is None or row["scenario_id"] in wanted]
+    rows_of = {row["scenario_id"]: row for row in ds.scenarios.to_pylist()}
+    order = rows_of if scenario_ids is None else dict.fromkeys(scenario_ids)
     groups = _row_groups(traj.column("scenario_id"))
-    out = []
-    for scenario in scenarios:
-        rows = traj.take(groups.get(scenario["scenario_id"], np.empty(0, np.int64)))
-        try:
-            out.append(encode_scenario(rows, scenario, epoch_s=epoch_s, sensor=sensor,
-                                       sensor_seed=sensor_seed))
-        except BroadcastError as exc:
-            if errors is None:
-                raise
-            errors.append((scenario["scenario_id"], str(exc)))
-    return out
+    for sid in order:
+        if sid not in rows_of:
+            continue
+        rows = traj.take(groups.get(sid, np.empty(0, np.int64)))
+        sf = attempt(errors, sid, encode_scenario, rows, rows_of[sid], epoch_s=epoch_s,
+                     sensor=sensor, sensor_seed=sensor_seed)
+        if sf is not None:
+            yield sf
+
+
+def scenario_frames(ds: Dataset, **kwargs) -> list[ScenarioFrames]:
+    """:func:`iter_frames` as a list (same keywords)."""
+    return list(iter_frames(ds, **kwargs))
 
 
 def _row_groups(column: pa.ChunkedArray) -> dict[str, np.ndarray]:
@@ -357,13 +425,28 @@ def broadcast(sf: ScenarioFrames, drop: Any = None, seed: int | np.random.SeedSe
 
     ``drop`` is a drop model or spec (:func:`channel.parse_drop`).
     """
-    if receiver is None:
-        receiver = sf.host_id if sf.host_id is not None else int(sf.vehicle_ids[0])
-    if int(receiver) not in sf._row:
-        raise BroadcastError(f"scenario {sf.scenario_id}: receiver {receiver} is not one of "
-                             f"its vehicles")
+    receiver = receiver_of(sf, receiver)
     log = on_air(sf, drop, seed, latency=latency, jitter_s=jitter_s)
-    return log, receptions(sf, log, int(receiver), start_s=jitter_s)
+    return log, receptions(sf, log, receiver, start_s=jitter_s)
+
+
+def receiver_of(sf: ScenarioFrames, receiver: int | None = None) -> int:
+    """The vehicle whose receptions :func:`broadcast` returns: ``receiver``, else the
+    scenario's host, else its first vehicle. BroadcastError naming the scenario when that
+    is not one of its vehicles."""
+    what = "receiver"
+    if receiver is None:
+        if sf.host_id is None:
+            if len(sf.vehicle_ids):
+                return int(sf.vehicle_ids[0])
+            raise BroadcastError(f"scenario {sf.scenario_id}: has no vehicle to receive")
+        receiver, what = sf.host_id, "host_id"
+    if int(receiver) not in sf._row:
+        ids = sf.vehicle_ids.tolist()
+        listed = ", ".join(map(str, ids[:10])) + (", ..." if len(ids) > 10 else "")
+        raise BroadcastError(f"scenario {sf.scenario_id}: {what} {receiver} is not one of its "
+                             f"vehicles ({listed or 'none'})")
+    return int(receiver)
 
 
 def receptions(sf: ScenarioFrames, log: ReceptionLog, receiver: int, *,

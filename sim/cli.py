@@ -318,33 +318,27 @@ def _write_run(result, out: str, args) -> None:
 
 def _simulate_dataset(args) -> int:
     """Each scenario of a dataset (or those named) over the channel, one run folder each:
-    OUT/SCENARIO_ID/. A scenario that cannot be sent is reported and skipped."""
+    OUT/SCENARIO_ID/. A scenario that cannot be put on the air is reported as one JSON line
+    and skipped; the exit status is then 1."""
     from channel import parse_drop
-    from sim.broadcast import BroadcastError, encode_scenario, on_air
+    from sim.broadcast import Skipped, attempt, iter_frames, on_air
 
     drop = parse_drop(args.drop)
     sensor = _sensor(args)
     ds = _read(args.data)
-    scenarios = {row["scenario_id"]: row for row in ds.scenarios.to_pylist()}
-    wanted = args.scenario or list(scenarios)
-    unknown = [s for s in wanted if s not in scenarios]
+    scenarios = ds.scenario_ids
+    wanted = args.scenario or scenarios
+    known = set(scenarios)
+    unknown = [s for s in wanted if s not in known]
     if unknown:
         raise CLIError(f"--scenario {unknown[0]!r} is not in {args.data} (it has "
                        f"{len(scenarios)} scenarios, e.g. {next(iter(scenarios), '-')!r})")
-    import pyarrow.compute as pc
-
-    ids = ds.trajectories.column("scenario_id")
-    failed = 0
-    for sid in wanted:
-        try:
-            sf = encode_scenario(ds.trajectories.filter(pc.equal(ids, sid)), scenarios[sid],
-                                 sensor=sensor, sensor_seed=args.seed)
-        except BroadcastError as exc:
-            print(json.dumps({"scenario": sid, "error": str(exc)}))
-            failed += 1
-            continue
-        result = on_air(sf, drop, args.seed)
-        _write_run(result, os.path.join(args.out, sid), args)
+    failed = Skipped.printed()
+    for sf in iter_frames(ds, scenario_ids=wanted, errors=failed, sensor=sensor,
+                          sensor_seed=args.seed):
+        result = attempt(failed, sf.scenario_id, on_air, sf, drop, args.seed)
+        if result is not None:
+            _write_run(result, os.path.join(args.out, sf.scenario_id), args)
     return EXIT_RECORD_FAILED if failed else EXIT_OK
 
 
@@ -404,7 +398,7 @@ def cmd_reconstruct(args) -> int:
     from channel import parse_drop
     from predictor.estimators import parse_estimator
     from sim import reconstruct
-    from sim.broadcast import scenario_frames
+    from sim.broadcast import Skipped, scenario_frames
 
     drop = parse_drop(args.drop)
     estimators = [e.strip() for e in args.estimators.split(",") if e.strip()]
@@ -414,13 +408,12 @@ def cmd_reconstruct(args) -> int:
         parse_estimator(spec)
     sensor = _sensor(args)
     ds = _read(args.data)
-    failed: list[tuple[str, str]] = []
+    failed = Skipped.printed()  # each scenario that cannot be sent: one JSON line, skipped
     frames = scenario_frames(ds, errors=failed, sensor=sensor, sensor_seed=args.seed)
-    for sid, message in failed:
-        print(json.dumps({"scenario": sid, "error": message}))
-    if not frames:
+    result = frames and reconstruct.run(frames, drop, args.seed, estimators, errors=failed)
+    if not result or not result.frames:
         raise CLIError(f"{args.data}: no scenario could be put on the air")
-    result = reconstruct.run(frames, drop, args.seed, estimators)
+    frames = result.frames
     os.makedirs(args.out, exist_ok=True)
     table = result.errors.replace_schema_metadata({"v2vsim.reconstruct": json.dumps({
         "data": os.path.abspath(args.data), "drop": result.drop, "seed": args.seed,

@@ -26,7 +26,7 @@ from channel import LatencyModel
 from predictor import DT_S, INDEX, SIGNALS
 from predictor.estimators import Received, parse_estimator, reconstruct
 
-from .broadcast import Receptions, ScenarioFrames, broadcast
+from .broadcast import Receptions, ScenarioFrames, attempt, broadcast
 from .dataset import scenario_key
 
 __all__ = ["ERROR_SCHEMA", "ERROR_SIGNALS", "HostView", "host_view", "receive_all",
@@ -121,18 +121,33 @@ def host_view(frames: Sequence[ScenarioFrames], receptions: Sequence[Receptions]
 
 def receive_all(frames: Sequence[ScenarioFrames], drop: Any, seed: int, *,
                 latency: LatencyModel = LatencyModel(), jitter_s: float = 0.001,
-                truths: Sequence[np.ndarray] | None = None) -> HostView:
+                truths: Sequence[np.ndarray] | None = None,
+                errors: list | None = None) -> HostView:
     """Broadcast every scenario and stack what each host received. A scenario's channel
     draws from the seed stream ``(seed, scenario_key(id))``: the same whichever other
     scenarios run. ``truths`` defaults to the decoded frames, i.e. what each lost packet
-    would have said."""
-    receptions = []
-    for sf in frames:
-        stream = np.random.SeedSequence(seed, spawn_key=(scenario_key(sf.scenario_id),))
-        _, rx = broadcast(sf, drop, stream, latency=latency, jitter_s=jitter_s)
-        receptions.append(rx)
+    would have said. With ``errors`` a list, a scenario that cannot be broadcast is filed
+    there and left out of the view (:func:`sim.broadcast.attempt`); otherwise its error is
+    raised."""
     truths = truths if truths is not None else [sf.truth for sf in frames]
-    return host_view(frames, receptions, truths, latency=latency, jitter_s=jitter_s)
+    kept, receptions = _receive(frames, drop, seed, latency, jitter_s, errors)
+    return host_view([frames[i] for i in kept], receptions, [truths[i] for i in kept],
+                     latency=latency, jitter_s=jitter_s)
+
+
+def _receive(frames: Sequence[ScenarioFrames], drop: Any, seed: int, latency: LatencyModel,
+             jitter_s: float, errors: list | None) -> tuple[list, list]:
+    """(the indices of the frames broadcast, what each host received): the channel of
+    :func:`receive_all` and :func:`run`."""
+    kept, receptions = [], []
+    for i, sf in enumerate(frames):
+        stream = np.random.SeedSequence(seed, spawn_key=(scenario_key(sf.scenario_id),))
+        got = attempt(errors, sf.scenario_id, broadcast, sf, drop, stream, latency=latency,
+                      jitter_s=jitter_s)
+        if got is not None:
+            kept.append(i)
+            receptions.append(got[1])
+    return kept, receptions
 
 
 def reconstruct_all(view: HostView, estimators: Iterable[str] = DEFAULT_ESTIMATORS, *,
@@ -192,17 +207,23 @@ class ReconstructionRun:
 
 def run(frames: Sequence[ScenarioFrames], drop: Any, seed: int,
         estimators: Iterable[str] = DEFAULT_ESTIMATORS, *,
-        latency: LatencyModel = LatencyModel(), jitter_s: float = 0.001) -> ReconstructionRun:
-    """Broadcast ``frames`` with ``drop``, reconstruct with each estimator, score."""
+        latency: LatencyModel = LatencyModel(), jitter_s: float = 0.001,
+        errors: list | None = None) -> ReconstructionRun:
+    """Broadcast ``frames`` with ``drop``, reconstruct with each estimator, score. With
+    ``errors`` a list, a scenario that cannot be broadcast is filed there and left out
+    (the run's ``frames`` are those kept); otherwise its error is raised."""
     from channel import parse_drop
 
     model = parse_drop(drop) if isinstance(drop, str) else drop
     names = list(estimators)
     for spec in names:  # every spec checked before anything runs
         parse_estimator(spec)
-    view = receive_all(frames, model, seed, latency=latency, jitter_s=jitter_s)
+    kept, receptions = _receive(frames, model, seed, latency, jitter_s, errors)
+    kept = [frames[i] for i in kept]
+    view = host_view(kept, receptions, [sf.truth for sf in kept], latency=latency,
+                     jitter_s=jitter_s)
     estimates = reconstruct_all(view, names)
-    return ReconstructionRun(list(frames), view, estimates, errors_table(estimates, view.truth),
+    return ReconstructionRun(kept, view, estimates, errors_table(estimates, view.truth),
                              getattr(model, "spec", str(drop)))
 
 

@@ -119,3 +119,62 @@ def test_bad_scenarios_are_refused_with_the_place_named(dataset):
         encode_scenario(bad_lat, scenario)
     with pytest.raises(BroadcastError, match="receiver 99 is not one of its vehicles"):
         broadcast(encode_scenario(rows, scenario), None, receiver=99)
+
+
+# ------------------------------------------------ batches keep going past a bad scenario
+def test_a_scenario_without_rows_or_a_missing_host_is_refused_naming_both(dataset):
+    scenario = dataset.scenarios.to_pylist()[0]
+    sid = scenario["scenario_id"]
+    rows = _rows(dataset, sid)
+    with pytest.raises(BroadcastError, match=f"scenario {sid}: no trajectory rows"):
+        encode_scenario(rows.slice(0, 0), scenario)
+    sf = encode_scenario(rows, {**scenario, "host_id": 999})
+    vehicles = ", ".join(map(str, sf.vehicle_ids.tolist()))
+    with pytest.raises(BroadcastError, match=rf"scenario {sid}: host_id 999 is not one of "
+                                             rf"its vehicles \({vehicles}\)"):
+        broadcast(sf, None)
+
+
+def test_attempt_files_our_errors_under_the_scenario_and_raises_the_rest():
+    from channel import ChannelError
+    from sim.broadcast import attempt
+
+    def fails(exc):
+        raise exc
+
+    errors = []
+    assert attempt(errors, "s1", lambda: 5) == 5 and errors == []
+    assert attempt(errors, "s1", fails, ChannelError("vehicles must be ...")) is None
+    assert attempt(errors, "s2", fails, BroadcastError("scenario s2: bad")) is None
+    assert errors == [("s1", "scenario s1: vehicles must be ..."), ("s2", "scenario s2: bad")]
+    with pytest.raises(ZeroDivisionError):  # a bug is not a bad scenario
+        attempt(errors, "s3", fails, ZeroDivisionError())
+    with pytest.raises(ChannelError):  # no list: raised
+        attempt(None, "s3", fails, ChannelError("x"))
+
+
+def test_scenario_frames_skips_a_scenario_that_cannot_be_sent_and_keeps_the_others(
+        dataset, frames, capsys):
+    import json
+
+    from sim.broadcast import Skipped, iter_frames
+    rows = dataset.trajectories
+    second = dataset.scenario_ids[1]
+    lat = rows.column("lat_deg").to_pylist()
+    lat[rows.column("scenario_id").to_pylist().index(second)] = 95.0
+    bad = type(dataset)(rows.set_column(rows.schema.get_field_index("lat_deg"), "lat_deg",
+                                        pa.array(lat, pa.float64())), dataset.scenarios)
+    with pytest.raises(BroadcastError, match=f"scenario {second}, vehicle"):
+        scenario_frames(bad)
+    skipped = Skipped.printed()
+    kept = scenario_frames(bad, errors=skipped)
+    assert [sf.scenario_id for sf in kept] == [dataset.scenario_ids[0], dataset.scenario_ids[2]]
+    assert kept[1].frames == frames[2].frames
+    ((sid, message),) = skipped
+    assert sid == second and "lat" in message
+    assert json.loads(capsys.readouterr().out) == {"scenario": sid, "error": message}
+    # in the order asked for, each once
+    order = [sf.scenario_id for sf in iter_frames(
+        dataset, scenario_ids=[dataset.scenario_ids[2], "nope", dataset.scenario_ids[0],
+                               dataset.scenario_ids[2]])]
+    assert order == [dataset.scenario_ids[2], dataset.scenario_ids[0]]

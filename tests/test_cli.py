@@ -278,3 +278,34 @@ def test_channel_trace_from_real_gaps_replays(capsys, data_dir, tmp_path):
     assert code == 0 and lines[0].startswith("wrote 7 link(s), 252 of ")
     from channel import parse_drop
     assert parse_drop(f"trace:{tmp_path / 'ima.csv'}").spec.startswith("trace:")
+
+
+def test_channel_simulate_goes_past_a_scenario_the_channel_refuses(capsys, tmp_path,
+                                                                   monkeypatch):
+    """Any of our errors while one scenario is on the air: one JSON line naming it, the
+    other scenarios written, exit 1 (the same mechanism as a scenario that cannot be
+    encoded, sim.broadcast.attempt)."""
+    import sim.broadcast
+    from channel import ChannelError
+    from sim.dataset import write_dataset
+    from sim.synthetic import GeneratorConfig, generate_dataset
+
+    write_dataset(generate_dataset(GeneratorConfig(n_cut_in=3, duration_s=12.0), 2),
+                  tmp_path / "syn")
+    on_air = sim.broadcast.on_air
+
+    def refuses_the_second(sf, *args, **kwargs):
+        if sf.scenario_id == "syn2-cut_in-000001":
+            raise ChannelError("vehicles must be a count or a non-empty sequence")
+        return on_air(sf, *args, **kwargs)
+
+    monkeypatch.setattr(sim.broadcast, "on_air", refuses_the_second)
+    code, lines, err = run(capsys, "channel", "simulate", "--data", str(tmp_path / "syn"),
+                           "--out", str(tmp_path / "runs"))
+    assert code == 1 and err == ""
+    assert json.loads(lines[1]) == {
+        "scenario": "syn2-cut_in-000001",
+        "error": "scenario syn2-cut_in-000001: vehicles must be a count or a non-empty "
+                 "sequence"}
+    written = sorted(p.name for p in (tmp_path / "runs").iterdir())
+    assert written == ["syn2-cut_in-000000", "syn2-cut_in-000002"]

@@ -110,3 +110,47 @@ def test_v2v_reconstruct_bad_arguments_are_one_line(capsys, tmp_path, dataset, a
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and err[0].startswith("error: ") and message in err[0]
     assert not (tmp_path / "out").exists()
+
+
+# ------------------------------------------------ batches keep going past a bad scenario
+def test_a_scenario_that_cannot_be_broadcast_is_filed_and_left_out(frames):
+    import dataclasses
+
+    from sim.broadcast import BroadcastError
+    lost = dataclasses.replace(frames[1], host_id=999)  # its host is not one of its vehicles
+    with pytest.raises(BroadcastError, match=f"scenario {lost.scenario_id}: host_id 999"):
+        reconstruct.run([frames[0], lost, frames[2]], "bernoulli:p=0.3", 4, ["zoh"])
+    errors = []
+    got = reconstruct.run([frames[0], lost, frames[2]], "bernoulli:p=0.3", 4, ["zoh"],
+                          errors=errors)
+    assert [e[0] for e in errors] == [lost.scenario_id] and "host_id 999" in errors[0][1]
+    assert got.frames == [frames[0], frames[2]]
+    assert got.errors.equals(reconstruct.run([frames[0], frames[2]], "bernoulli:p=0.3", 4,
+                                             ["zoh"]).errors)
+    view = reconstruct.receive_all([frames[0], lost], "none", 4, errors=[])
+    assert set(view.scenario_index.tolist()) == {0}
+
+
+def test_v2v_reconstruct_reports_a_bad_scenario_writes_the_rest_and_exits_1(capsys, tmp_path,
+                                                                            dataset):
+    import pyarrow as pa
+    rows = dataset.trajectories
+    bad = dataset.scenario_ids[1]
+    lat = rows.column("lat_deg").to_pylist()
+    lat[rows.column("scenario_id").to_pylist().index(bad)] = 95.0
+    write_dataset(type(dataset)(rows.set_column(rows.schema.get_field_index("lat_deg"),
+                                                "lat_deg", pa.array(lat, pa.float64())),
+                                dataset.scenarios, dataset.meta), tmp_path / "bad")
+    write_dataset(dataset.select([s for s in dataset.scenario_ids if s != bad]),
+                  tmp_path / "good")
+    argv = ["reconstruct", "--estimators", "zoh", "--drop", "bernoulli:p=0.3"]
+    assert main([*argv, "--data", str(tmp_path / "bad"), "--out", str(tmp_path / "o1")]) == 1
+    lines = capsys.readouterr().out.splitlines()
+    error = json.loads(lines[0])
+    assert error["scenario"] == bad and error["error"].startswith(f"scenario {bad}, vehicle")
+    assert lines[-1].startswith("wrote ")
+    assert main([*argv, "--data", str(tmp_path / "good"), "--out", str(tmp_path / "o2")]) == 0
+    one, two = (pq.read_table(tmp_path / o / "errors.parquet") for o in ("o1", "o2"))
+    assert one.equals(two)  # the same numbers as without the bad scenario
+    meta = json.loads(one.schema.metadata[b"v2vsim.reconstruct"])
+    assert meta["scenarios"] == len(dataset.scenario_ids) - 1 and meta["skipped"] == 1
