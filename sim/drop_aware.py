@@ -54,26 +54,35 @@ def draws(scenario_id: str, seed: int) -> tuple[str, str]:
 
 
 def drop_aware_windows(ds: Dataset, scenario_ids, *, seed: int = 0, sensor=None,
-                       sensor_seed: int = 0, **window_args) -> Windows:
+                       sensor_seed: int = 0, errors: list | None = None,
+                       **window_args) -> Windows:
     """The windows of ``scenario_ids`` of ``ds`` with reconstructed histories (see the
     module docstring), the senders measuring with ``sensor`` (:mod:`sim.sensors`, seeded
-    by ``sensor_seed``); ``window_args`` go to :func:`sim.windows.make_windows`."""
-    from .broadcast import broadcast, scenario_frames
+    by ``sensor_seed``); ``window_args`` go to :func:`sim.windows.make_windows`. With
+    ``errors`` a list, a scenario that cannot be put on the air is filed there and left
+    out (:func:`sim.broadcast.attempt`); otherwise its error is raised."""
+    from .broadcast import attempt, broadcast, scenario_frames
     from .reconstruct import host_view, observed_values, reconstruct_all
     from .windows import make_windows, scenario_series
 
     part = ds.select(scenario_ids)
-    frames = scenario_frames(part, sensor=sensor, sensor_seed=sensor_seed)
+    frames = scenario_frames(part, sensor=sensor, sensor_seed=sensor_seed, errors=errors)
     series = {s.scenario_id: s for s in scenario_series(part)}
     groups = defaultdict(list)
     for sf in frames:
         groups[draws(sf.scenario_id, seed)].append(sf)
     parts = []
     for (spec, estimator), group in sorted(groups.items(), key=lambda kv: kv[0]):
-        receptions = []
+        sent, receptions = [], []
         for sf in group:
             stream = np.random.SeedSequence(seed, spawn_key=(scenario_key(sf.scenario_id),))
-            receptions.append(broadcast(sf, spec, stream)[1])
+            got = attempt(errors, sf.scenario_id, broadcast, sf, spec, stream)
+            if got is not None:
+                sent.append(sf)
+                receptions.append(got[1])
+        group = sent
+        if not group:
+            continue
         view = host_view(group, receptions, [sf.truth for sf in group])
         values = reconstruct_all(view, [estimator])[estimator]
         for i, sf in enumerate(group):
@@ -87,24 +96,27 @@ def drop_aware_windows(ds: Dataset, scenario_ids, *, seed: int = 0, sensor=None,
 
 
 def received_windows(ds: Dataset, scenario_ids, *, sensor=None, sensor_seed: int = 0,
-                     **window_args) -> Windows:
+                     errors: list | None = None, **window_args) -> Windows:
     """The windows of ``scenario_ids`` of ``ds`` with the histories an ideal channel brings
     the host: every other vehicle's decoded BSMs (made with the senders' ``sensor``
     errors, :mod:`sim.sensors`), the host's own truth (as :func:`sim.reconstruct.observed_values`);
     futures stay the truth. With no loss every frame arrives before its slot's deadline,
     so these are the decoded frames themselves (tests/test_drop_aware.py checks them
     against the channel and the estimators). ``window_args`` go to
-    :func:`sim.windows.make_windows`."""
+    :func:`sim.windows.make_windows`. ``errors``: as for :func:`drop_aware_windows`."""
     from .broadcast import scenario_frames
     from .reconstruct import observed_series
     from .windows import make_windows, scenario_series
 
     part = ds.select(scenario_ids)
     frames = {sf.scenario_id: sf for sf in scenario_frames(part, sensor=sensor,
-                                                           sensor_seed=sensor_seed)}
+                                                           sensor_seed=sensor_seed,
+                                                           errors=errors)}
     parts = []
     for series in scenario_series(part):
-        sf = frames[series.scenario_id]
+        sf = frames.get(series.scenario_id)
+        if sf is None:  # filed in errors
+            continue
         heard = sf.vehicle_ids != series.host_id
         w = make_windows(series, observed_series(series, sf.vehicle_ids[heard],
                                                  sf.decoded[heard]), **window_args)

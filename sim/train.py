@@ -9,6 +9,7 @@ same data scores only the test split.
 
 from __future__ import annotations
 
+import logging
 import time
 from pathlib import Path
 
@@ -21,6 +22,8 @@ from .dataset import Dataset, read_dataset
 from .windows import DEFAULT_STRIDE_STEPS, build_windows, dataset_id, lane_change_windows
 
 __all__ = ["MODEL_NAMES", "make_model", "select_sources", "split_windows", "train"]
+
+log = logging.getLogger("v2vsim.train")
 
 MODEL_NAMES = ("paper", "paper-residual", "gru")
 """What ``--model`` accepts."""
@@ -53,7 +56,7 @@ def select_sources(ds: Dataset, sources, what: str = "the dataset") -> Dataset:
 
 def split_windows(data, split_seed: int = 0, stride_steps: int = DEFAULT_STRIDE_STEPS, *,
                   histories: str = "truth", drop_aware: bool = False, drop_seed: int = 0,
-                  sensor=None, sensor_seed: int = 0):
+                  sensor=None, sensor_seed: int = 0, errors: list | None = None):
     """(windows, masks) of dataset ``data`` (a folder or a Dataset): all its windows (one
     every ``stride_steps`` samples of a target, plus every step around lane changes) and
     the ``{"train", "val", "test"}`` scenario masks. ``histories``: ``"truth"`` (the
@@ -62,7 +65,10 @@ def split_windows(data, split_seed: int = 0, stride_steps: int = DEFAULT_STRIDE_
     every scenario is encoded and decoded). ``drop_aware``: the train and val
     scenarios' windows appear a second time with the histories the host would have rebuilt
     over a lossy channel (:mod:`sim.drop_aware`, draws from ``drop_seed``), from BSMs
-    made with the senders' ``sensor`` errors (:mod:`sim.sensors`, from ``sensor_seed``)."""
+    made with the senders' ``sensor`` errors (:mod:`sim.sensors`, from ``sensor_seed``).
+    ``errors``: with a list, a scenario whose BSMs cannot be put on the air is filed there
+    once, as ``(scenario_id, message)``, and left out (:func:`sim.broadcast.attempt`);
+    otherwise its error is raised."""
     ds = data if isinstance(data, Dataset) else read_dataset(data)
     if histories == "truth":
         windows = build_windows(ds, stride_steps=stride_steps)
@@ -70,7 +76,7 @@ def split_windows(data, split_seed: int = 0, stride_steps: int = DEFAULT_STRIDE_
         from .drop_aware import received_windows
         windows = received_windows(ds, ds.scenario_ids, sensor=sensor,
                                    sensor_seed=sensor_seed, stride_steps=stride_steps,
-                                   events=lane_change_windows(ds))
+                                   events=lane_change_windows(ds), errors=errors)
     else:
         raise ConfigError(f"The 'histories' parameter of split_windows must be 'truth' or "
                           f"'received'. Got {histories!r} instead.")
@@ -78,8 +84,14 @@ def split_windows(data, split_seed: int = 0, stride_steps: int = DEFAULT_STRIDE_
     if drop_aware:
         from .drop_aware import drop_aware_windows
         fit_ids = set(windows.scenario_id[masks["train"] | masks["val"]].tolist())
+        lossy_errors = None if errors is None else []
         lossy = drop_aware_windows(ds, fit_ids, seed=drop_seed, sensor=sensor,
-                                   sensor_seed=sensor_seed, stride_steps=stride_steps)
+                                   sensor_seed=sensor_seed, stride_steps=stride_steps,
+                                   errors=lossy_errors)
+        filed = {sid for sid, _ in errors or ()}
+        for item in lossy_errors or ():  # once each: a scenario may fail on both paths
+            if item[0] not in filed:
+                errors.append(item)
         windows = Windows.concat([windows, lossy])
         masks = split_by_scenario(windows.scenario_id, seed=split_seed)
     return windows, masks
@@ -97,9 +109,13 @@ def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0
     datasets such as NGSIM gain from 1 or 2). ``sources``: train only on the scenarios
     whose ``source`` is one of these (:func:`select_sources`; the split of a scenario does
     not depend on the others, so ``v2v evaluate`` on the whole folder still scores only
-    test scenarios). Returns a summary dict (model, windows per
-    split, seconds, data_id, per-network training results)."""
+    test scenarios). A scenario whose BSMs cannot be put on the air (``histories``
+    received, ``drop_aware``) is left out, logged once as a warning and listed in the
+    summary's ``skipped``. Returns a summary dict (model, windows per split, seconds,
+    data_id, per-network training results, skipped scenarios)."""
     from predictor.persistence import save_model
+
+    from .broadcast import Skipped
 
     if params.get("mirror") and model != "gru":
         raise ConfigError(f"mirror is a setting of the gru model, not of {model!r}")
@@ -108,8 +124,10 @@ def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0
     ds = read_dataset(data)
     if sources:
         ds = select_sources(ds, sources, what=str(data))
+    skipped = Skipped(lambda sid, message: log.warning("left out of training: %s", message))
     windows, masks = split_windows(ds, split_seed, stride_steps, histories=histories,
-                                   drop_aware=drop_aware, sensor=sensor, sensor_seed=seed)
+                                   drop_aware=drop_aware, sensor=sensor, sensor_seed=seed,
+                                   errors=skipped)
     if not masks["train"].any() or not masks["val"].any():
         raise InputError(f"{data}: the split (seed {split_seed}) leaves no training or no "
                          f"validation window ({len(windows)} windows in all); a dataset "
@@ -125,5 +143,6 @@ def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0
             "sensor": None if sensor is None else str(sensor),
             "sources": list(sources) if sources else None,
             "windows": {k: int(v.sum()) for k, v in masks.items()},
+            "skipped": [{"scenario": sid, "error": message} for sid, message in skipped],
             "windows_s": built - started, "fit_s": fitted - built,
             "history": {k: vars(v) for k, v in predictor.history_.items()}}
