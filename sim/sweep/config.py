@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import tomllib
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
@@ -31,6 +32,9 @@ LEARNED = MODEL_NAMES + tuple(f"{name}-drop" for name in MODEL_NAMES)
 #: predictor.kinematic.
 PREDICTORS = LEARNED + ("kinematic", "cv", "ca", "ctrv", "ctra")
 ESTIMATORS = ("zoh", "linear", "kalman")
+#: Most synthetic scenarios a sweep asks for (the generator's own limit,
+#: sim.synthetic.default_config).
+MAX_SCENARIOS = 10_000_000
 
 
 class SweepConfigError(ValueError):
@@ -103,6 +107,13 @@ class SweepConfig:
                 if burst is not None and rate > 0 and rate / (1.0 - rate) > burst * (1 + 1e-12)]
 
 
+def why_infeasible(burst: float) -> str:
+    """Why a mean burst of ``burst`` frames rules out the higher loss rates (see
+    :meth:`SweepConfig.infeasible`)."""
+    return (f"a mean burst of {burst:g} frames allows a loss rate of at most "
+            f"{burst / (burst + 1):.3g}")
+
+
 def _parse_model(spec: str) -> tuple[str, float | None]:
     name, _, params = spec.partition(":")
     if name == "bernoulli" and not params:
@@ -124,18 +135,25 @@ def _check(c: SweepConfig) -> None:
     def fail(key, value, allowed):
         raise SweepConfigError(f"{key} = {value!r}: {allowed}")
 
-    def integer(key, low):
+    def integer(key, low, high=None):
         value = getattr(c, key)
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            fail(key, value, f"must be an integer >= {low}")
+        if isinstance(value, bool) or not isinstance(value, int) or value < low or \
+                (high is not None and value > high):
+            fail(key, value, f"must be an integer >= {low}" +
+                 ("" if high is None else f" and <= {high}"))
 
-    for key, low in (("n_scenarios", 10), ("data_seed", 0), ("split_seed", 0),
-                     ("stride_steps", 1)):
+    integer("n_scenarios", 10, MAX_SCENARIOS)
+    for key, low in (("data_seed", 0), ("split_seed", 0), ("stride_steps", 1)):
         integer(key, low)
     if c.max_epochs is not None:
         integer("max_epochs", 1)
     if not isinstance(c.data, str) or not c.data:
         fail("data", c.data, "must be 'synthetic' or a dataset folder")
+    if not isinstance(c.cache, str) or not c.cache.strip():
+        fail("cache", c.cache, "must be a folder path (a non-empty string)")
+    blocker = _not_a_folder(Path(os.path.expanduser(c.cache)))
+    if blocker is not None:
+        fail("cache", c.cache, f"{blocker} is a file, not a folder")
     if c.targets not in ("maneuver", "remote"):
         fail("targets", c.targets, "must be 'maneuver' or 'remote'")
     from sim.dataset import SCENARIO_KINDS
@@ -159,11 +177,17 @@ def _check(c: SweepConfig) -> None:
         fail("estimators", [], f"must list at least one of {', '.join(ESTIMATORS)}")
     from predictor.errors import ConfigError
     from predictor.estimators import parse_estimator
+    seen: dict[tuple, str] = {}
     for spec in c.estimators:
         try:
-            parse_estimator(spec)
+            est = parse_estimator(spec)
         except ConfigError as exc:
             fail("estimators", spec, str(exc))
+        same = (type(est).__name__, tuple(sorted(est.get_params().items())))
+        if same in seen:  # "zoh" and " zoh", or kalman with its default parameters
+            fail("estimators", list(c.estimators),
+                 f"must not repeat an estimator ({seen[same]!r} and {spec!r} are the same)")
+        seen[same] = spec
     from sim.sensors import SensorError, parse_sensor
     if not isinstance(c.sensor, str):
         fail("sensor", c.sensor, "must be a sensor spec string")
@@ -185,6 +209,21 @@ def _check(c: SweepConfig) -> None:
     for seed in c.seeds:
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             fail("seeds", seed, "each must be an integer >= 0")
+    if 0.0 not in c.drop_rates and \
+            len(c.infeasible()) == len(c.drop_models) * len(c.drop_rates):
+        points = "; ".join(f"{f} with burst {b:g} at {r:g} ({why_infeasible(b)})"
+                           for f, b, r in c.infeasible())
+        fail("drop_rates", list(c.drop_rates), f"no grid point of these drop_models can be "
+             f"run: {points}")
+
+
+def _not_a_folder(path: Path) -> Path | None:
+    """The file that stands where ``path`` or a folder above it should be (None: the
+    path is, or can be made, a folder)."""
+    for part in (path, *path.parents):
+        if part.exists():
+            return None if part.is_dir() else part
+    return None
 
 
 DEFAULT = SweepConfig()
