@@ -277,7 +277,8 @@ def encode_scenario(table: pa.Table, scenario: dict[str, Any], *, epoch_s: float
                     scenario["origin_height_m"])
     cols = {name: table.column(name).to_numpy(zero_copy_only=False) for name in
             ("vehicle_id", "t_s", "x_m", "y_m", *_COLUMNS)}
-    step = np.rint(cols["t_s"] / DT_S).astype(np.int64)
+    with np.errstate(invalid="ignore"):  # NaN or inf: refused just below, not warned of
+        step = np.rint(cols["t_s"] / DT_S).astype(np.int64)
     if len(step) and (step.min() < 0 or
                       not np.allclose(step * DT_S, cols["t_s"], atol=1e-6)):
         bad = int(np.argmax((step < 0) | ~np.isclose(step * DT_S, cols["t_s"], atol=1e-6)))

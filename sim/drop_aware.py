@@ -67,7 +67,7 @@ def drop_aware_windows(ds: Dataset, scenario_ids, *, seed: int = 0, sensor=None,
 
     part = ds.select(scenario_ids)
     frames = scenario_frames(part, sensor=sensor, sensor_seed=sensor_seed, errors=errors)
-    series = {s.scenario_id: s for s in scenario_series(part)}
+    series = {s.scenario_id: s for s in scenario_series(_sent(part, frames))}
     groups = defaultdict(list)
     for sf in frames:
         groups[draws(sf.scenario_id, seed)].append(sf)
@@ -113,13 +113,18 @@ def received_windows(ds: Dataset, scenario_ids, *, sensor=None, sensor_seed: int
                                                            sensor_seed=sensor_seed,
                                                            errors=errors)}
     parts = []
-    for series in scenario_series(part):
-        sf = frames.get(series.scenario_id)
-        if sf is None:  # filed in errors
-            continue
+    for series in scenario_series(_sent(part, frames.values())):
+        sf = frames[series.scenario_id]
         heard = sf.vehicle_ids != series.host_id
         w = make_windows(series, observed_series(series, sf.vehicle_ids[heard],
                                                  sf.decoded[heard]), **window_args)
         if len(w):
             parts.append(w)
     return Windows.concat(parts)
+
+
+def _sent(part: Dataset, frames) -> Dataset:
+    """``part`` less the scenarios that could not be put on the air (not among ``frames``):
+    their rows may not even be on a time grid."""
+    ids = [sf.scenario_id for sf in frames]
+    return part if len(ids) == part.scenarios.num_rows else part.select(ids)

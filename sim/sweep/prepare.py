@@ -52,6 +52,10 @@ class Prepared:
     model_ids: dict = field(default_factory=dict)
     """Learned predictor name -> its cache key."""
     train_seconds: dict = field(default_factory=dict)
+    skipped: tuple = ()
+    """Each scenario left out because its BSMs cannot be put on the air, as a dict:
+    ``scenario``, ``used_for`` (``test``, or ``training`` the learned models) and
+    ``error``."""
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)
@@ -60,6 +64,7 @@ class Prepared:
     def from_json(cls, text: str) -> Prepared:
         doc = json.loads(text)
         doc["test_ids"] = tuple(doc["test_ids"])
+        doc["skipped"] = tuple(doc.get("skipped", ()))
         return cls(**doc)
 
     @property
@@ -122,11 +127,25 @@ def _code_hash() -> str:
     return h.hexdigest()[:16]
 
 
-def prepare(config: SweepConfig, *, log: Callable[[str], None] = print) -> Prepared:
-    """Generate or read the data, split it, train (or load cached) learned predictors."""
+#: Where a cached model folder lists the scenarios left out of its training.
+_SKIPPED = "skipped.json"
+
+
+def prepare(config: SweepConfig, *, log: Callable[[str], None] = print,
+            warn: Callable[[str], None] | None = None) -> Prepared:
+    """Generate or read the data, split it, train (or load cached) learned predictors;
+    progress to ``log``.
+
+    A scenario whose BSMs cannot be put on the air is left out (of the test scenarios, or
+    of the learned models' training), told to ``warn`` (default ``log``) once and listed
+    in the result's ``skipped``; SweepConfigError when no test scenario is left."""
+    warn = warn or log
     from predictor.split import split_by_scenario
+    from sim.broadcast import Skipped
     from sim.dataset import read_dataset
     from sim.windows import dataset_id
+
+    from .config import SweepConfigError
 
     folder = _synthetic_folder(config, log) if config.data == "synthetic" else Path(config.data)
     ds = read_dataset(folder)
@@ -136,11 +155,22 @@ def prepare(config: SweepConfig, *, log: Callable[[str], None] = print) -> Prepa
     masks = split_by_scenario(ids, seed=config.split_seed)
     test = masks["test"] & (np.isin(kinds, list(config.test_kinds)) if config.test_kinds
                             else True)
-    test_ids = tuple(ids[test].tolist())
+    if not test.any():
+        raise SweepConfigError(_no_test_scenario(config, folder, kinds, masks))
+    skipped: list[dict] = []
+
+    def skip(used_for: str) -> Skipped:
+        def report(sid: str, message: str) -> None:
+            if all(item["scenario"] != sid for item in skipped):
+                skipped.append({"scenario": sid, "used_for": used_for, "error": message})
+                warn(f"left out of the {used_for} scenarios: {message}")
+        return Skipped(report)
+
+    test_ids = _sendable(ds.select(ids[test].tolist()), config, skip("test"))
     if not test_ids:
-        from .config import SweepConfigError
-        raise SweepConfigError(f"test_kinds = {list(config.test_kinds)}: the test split of "
-                               f"{folder} has no such scenario")
+        raise SweepConfigError(
+            f"data = {config.data!r}: none of its {int(test.sum())} test scenario(s) can be "
+            f"put on the air, e.g. {skipped[0]['error']}")
     models, model_ids, seconds = {}, {}, {}
     learned = [name for name in config.predictors if name in LEARNED]
     if learned:
@@ -158,23 +188,57 @@ def prepare(config: SweepConfig, *, log: Callable[[str], None] = print) -> Prepa
                 try:
                     from predictor.persistence import load_model
                     load_model(path)
-                    continue
+                    left_out = json.loads((path / _SKIPPED).read_text(encoding="utf-8")) \
+                        if (path / _SKIPPED).is_file() else []
                 except Exception:  # a broken cache entry is retrained, never trusted
                     shutil.rmtree(path, ignore_errors=True)
+                else:
+                    reported = skip("training")
+                    for sid, message in left_out:
+                        reported.append((sid, message))
+                    continue
             started = time.perf_counter()
             aware = name.endswith("-drop")
             if aware not in windows:
-                windows[aware] = _training_windows(ds, config, aware)
-            _train(name.removesuffix("-drop"), *windows[aware], config, path, data_id)
+                left_out = skip("training")
+                windows[aware] = (*_training_windows(ds, config, aware, left_out), left_out)
+            *fit, left_out = windows[aware]
+            _train(name.removesuffix("-drop"), *fit, config, path, data_id, left_out)
             seconds[name] = round(time.perf_counter() - started, 1)
             log(f"trained {name} in {seconds[name]:.0f} s: {path}")
     return Prepared(config.to_dict(), str(folder), data_id, test_ids, models, model_ids,
-                    seconds)
+                    seconds, tuple(skipped))
 
 
-def _training_windows(ds, config: SweepConfig, drop_aware: bool):
+def _sendable(test, config: SweepConfig, errors: list) -> tuple[str, ...]:
+    """The ids of the scenarios of ``test`` (a Dataset) whose BSMs can be put on the air
+    and received by their host, in order; the others are filed in ``errors``."""
+    from sim.broadcast import attempt, receiver_of, scenario_frames
+
+    frames = scenario_frames(test, sensor=config.sensor, sensor_seed=config.data_seed,
+                             errors=errors)
+    return tuple(sf.scenario_id for sf in frames
+                 if attempt(errors, sf.scenario_id, receiver_of, sf) is not None)
+
+
+def _no_test_scenario(config: SweepConfig, folder, kinds: np.ndarray, masks: dict) -> str:
+    """Why the test split has no scenario of ``config.test_kinds``: how many scenarios of
+    those kinds the data has, and in which split."""
+    wanted = list(config.test_kinds)
+    of_kind = np.isin(kinds, wanted) if wanted else np.ones(len(kinds), bool)
+    counts = ", ".join(f"{int((masks[s] & of_kind).sum())} in {s}"
+                       for s in ("train", "val", "test"))
+    what = f"scenario of kind {', '.join(wanted)}" if wanted else "scenario"
+    return (f"test_kinds = {wanted}: the test split (split_seed {config.split_seed}) of "
+            f"{folder} has no {what}: of its {len(kinds)} scenarios, {int(of_kind.sum())} "
+            f"are of that kind ({counts}); about 15 % of a kind go to test, so a sweep needs "
+            f"a dataset with more of them")
+
+
+def _training_windows(ds, config: SweepConfig, drop_aware: bool, errors: list):
     """The train and val windows, histories as received (the test scenarios are left out
-    before their BSMs are made: a scenario's split depends on its id only)."""
+    before their BSMs are made: a scenario's split depends on its id only); a scenario
+    that cannot be put on the air is filed in ``errors`` and left out."""
     from predictor.split import split_by_scenario
     from sim.train import split_windows
 
@@ -182,10 +246,13 @@ def _training_windows(ds, config: SweepConfig, drop_aware: bool):
     masks = split_by_scenario(ids, seed=config.split_seed)
     fit = ds.select(ids[masks["train"] | masks["val"]].tolist())
     return split_windows(fit, config.split_seed, histories="received", drop_aware=drop_aware,
-                         sensor=config.sensor, sensor_seed=config.data_seed)
+                         sensor=config.sensor, sensor_seed=config.data_seed, errors=errors)
 
 
-def _train(name: str, windows, split, config: SweepConfig, path: Path, data_id: str) -> None:
+def _train(name: str, windows, split, config: SweepConfig, path: Path, data_id: str,
+           left_out: list) -> None:
+    """Fit ``name`` and save it in the cache folder ``path`` (atomically), with the
+    scenarios ``left_out`` of its training listed beside it (:data:`_SKIPPED`)."""
     import dataclasses
 
     import torch
@@ -205,6 +272,9 @@ def _train(name: str, windows, split, config: SweepConfig, path: Path, data_id: 
     tmp = path.with_name(path.name + f".tmp{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     save_model(model, tmp, data_id=data_id, split_seed=config.split_seed)
+    if left_out:
+        (tmp / _SKIPPED).write_text(json.dumps([list(item) for item in left_out]) + "\n",
+                                    encoding="utf-8")
     path.parent.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(path, ignore_errors=True)
     os.replace(tmp, path)

@@ -161,12 +161,19 @@ def _img(path: Path | None) -> str:
 
 
 def _skipped(meta: dict) -> str:
+    out = ""
     items = meta.get("skipped") or []
-    if not items:
-        return ""
-    lines = "".join(f"<li>{html.escape(i['drop_model'])} (burst {i['burst']:g}) at "
-                    f"{i['drop_rate']:.0%}: {html.escape(i['why'])}</li>" for i in items)
-    return f"<p>Grid points no loss process can have, skipped:</p><ul>{lines}</ul>"
+    if items:
+        lines = "".join(f"<li>{html.escape(i['drop_model'])} (burst {i['burst']:g}) at "
+                        f"{i['drop_rate']:.0%}: {html.escape(i['why'])}</li>" for i in items)
+        out += f"<p>Grid points no loss process can have, skipped:</p><ul>{lines}</ul>"
+    scenarios = meta.get("skipped_scenarios") or []
+    if scenarios:
+        lines = "".join(f"<li>{html.escape(i['scenario'])} ({html.escape(i['used_for'])}): "
+                        f"{html.escape(i['error'])}</li>" for i in scenarios)
+        out += (f"<p>Scenarios left out, their BSMs cannot be put on the air:</p>"
+                f"<ul>{lines}</ul>")
+    return out
 
 
 def write_report(out: str | Path, config, prepared) -> Path:

@@ -21,7 +21,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .cells import STAGES, Unit, run_unit, units
-from .config import SweepConfig
+from .config import SweepConfig, why_infeasible
 from .prepare import Prepared, context, prepare
 from .store import Store
 
@@ -29,7 +29,13 @@ __all__ = ["run_sweep", "SweepError"]
 
 
 class SweepError(RuntimeError):
-    """A sweep could not finish (a worker died, a cluster failed); finished units are kept."""
+    """A sweep could not finish (a worker died, a cluster failed), or finished without some
+    scenarios (their BSMs cannot be put on the air); finished units are kept. ``summary``:
+    :func:`run_sweep`'s summary where the sweep ran to its end, else None."""
+
+    def __init__(self, message: str, summary: dict | None = None) -> None:
+        super().__init__(message)
+        self.summary = summary
 
 
 def _work(prepared_json: str, unit: tuple) -> tuple[tuple, bytes, dict[str, float], float]:
@@ -125,25 +131,32 @@ class _Progress:
 def run_sweep(config: SweepConfig, out: str | Path, *, workers: int | None = None,
               dask_scheduler: str | None = None, quiet: bool = False,
               log: Callable[[str], None] | None = None, figures: bool = True) -> dict:
-    """Run (or resume) the sweep of ``config`` into ``out``; a summary dict."""
-    say = log or ((lambda text: None) if quiet else
-                  (lambda text: print(text, file=sys.stderr, flush=True)))
+    """Run (or resume) the sweep of ``config`` into ``out``; a summary dict.
+
+    Progress goes to ``log`` (default stderr, none when ``quiet``); warnings (a scenario
+    left out, a corrupt cell computed again) to ``log`` or stderr, even when quiet. A
+    scenario whose BSMs cannot be put on the air is left out and listed in meta.json's
+    ``skipped_scenarios``; the sweep runs to its end, then raises SweepError naming them
+    (the summary on the error)."""
+    warn = log or (lambda text: print(text, file=sys.stderr, flush=True))
+    say = log or ((lambda text: None) if quiet else warn)
     started = time.perf_counter()
     store = Store(out, config)
-    prepared = prepare(config, log=say)
+    prepared = prepare(config, log=say, warn=warn)
+    store.check_data(prepared.data_id, prepared.dataset)
     prepare_s = time.perf_counter() - started
     all_units = units(config)
-    store.write_meta({"data": prepared.dataset, "data_id": prepared.data_id,
-                      "test_scenarios": len(prepared.test_ids), "model_ids": prepared.model_ids,
-                      "seeds": list(config.seeds), "units": len(all_units),
-                      "skipped": [{"drop_model": f, "burst": b, "drop_rate": r,
-                                   "why": f"a mean burst of {b:g} frames allows a loss rate "
-                                          f"of at most {b / (b + 1):.3g}"}
-                                  for f, b, r in config.infeasible()]})
+    extra = {"data": prepared.dataset, "data_id": prepared.data_id,
+             "test_scenarios": len(prepared.test_ids), "model_ids": prepared.model_ids,
+             "seeds": list(config.seeds), "units": len(all_units),
+             "skipped": [{"drop_model": f, "burst": b, "drop_rate": r, "why": why_infeasible(b)}
+                         for f, b, r in config.infeasible()]}
+    if prepared.skipped:
+        extra["skipped_scenarios"] = list(prepared.skipped)
+    store.write_meta(extra)
     for f, b, r in config.infeasible():
-        say(f"skipping {f} with burst {b:g} at drop rate {r:g}: a mean burst of {b:g} frames "
-            f"allows a loss rate of at most {b / (b + 1):.3g}")
-    todo = [u for u in all_units if not store.done(u)]
+        say(f"skipping {f} with burst {b:g} at drop rate {r:g}: {why_infeasible(b)}")
+    todo = store.pending(all_units, warn)
     workers = workers or os.cpu_count() or 1
     say(f"{len(all_units)} units ({len(all_units) - len(todo)} done before), "
         f"{len(prepared.test_ids)} test scenarios, "
@@ -173,4 +186,11 @@ def run_sweep(config: SweepConfig, out: str | Path, *, workers: int | None = Non
         summary["report"] = str(write_report(store.out, config, prepared))
     (store.out / "timings.json").write_text(json.dumps(summary, indent=2) + "\n")
     summary["total_s"] = round(time.perf_counter() - started, 1)
+    if prepared.skipped:
+        summary["skipped_scenarios"] = list(prepared.skipped)
+        first = prepared.skipped[0]
+        raise SweepError(
+            f"finished without {len(prepared.skipped)} scenario(s) whose BSMs cannot be put "
+            f"on the air (listed in {store.out / 'meta.json'}, skipped_scenarios), e.g. "
+            f"{first['error']}; the results of the others are in {results}", summary)
     return summary

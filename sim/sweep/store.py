@@ -6,7 +6,8 @@ Layout of ``OUT``:
 * ``meta.json``: the configuration (and its id), package versions, seeds, the data and
   model ids, the git commit; a folder holds one configuration only;
 * ``cells/UNIT.parquet``: each unit's rows, written to a temporary name, flushed to disk
-  and renamed into place (a reader sees the whole file or none);
+  and renamed into place (a reader sees the whole file or none); one that cannot be read
+  back (damaged since) is removed and computed again;
 * ``results.parquet``: every unit's rows, sorted, made from ``cells/`` at the end (also
   atomically), so it is the same bytes however often the run was interrupted.
 """
@@ -16,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -57,11 +59,11 @@ class Store:
         self.out = Path(out)
         self.config = config
         meta = self.out / META
+        self.held: dict[str, Any] | None = None
+        """The meta.json found in ``out`` (None: a new folder)."""
         if meta.is_file():
-            try:
-                held = json.loads(meta.read_text(encoding="utf-8")).get("config_id")
-            except (OSError, json.JSONDecodeError):
-                held = None
+            self.held = _read_meta(meta)
+            held = self.held["config_id"]
             if held != config.config_id:
                 raise SweepConfigError(
                     f"{self.out} holds the results of another configuration (id {held}, this "
@@ -72,6 +74,15 @@ class Store:
         (self.out / CELLS).mkdir(parents=True, exist_ok=True)
         for stale in (self.out / CELLS).glob(".*.tmp*"):  # a killed writer's leftovers
             stale.unlink(missing_ok=True)
+
+    def check_data(self, data_id: str, dataset: str) -> None:
+        """Refuse to resume on other data than the cells were computed on (the dataset
+        changed in place, or the generator): SweepConfigError."""
+        held = (self.held or {}).get("data_id")
+        if held is not None and held != data_id:
+            raise SweepConfigError(
+                f"{self.out} holds results computed on other data (data id {str(held)[:16]}; "
+                f"{dataset} is now {data_id[:16]}): use another --out or empty it")
 
     def write_meta(self, extra: dict[str, Any]) -> None:
         doc = {"config_id": self.config.config_id, "config": self.config.to_dict(),
@@ -84,6 +95,21 @@ class Store:
 
     def done(self, unit: Unit) -> bool:
         return self.path(unit).is_file()
+
+    def pending(self, units: list[Unit], warn: Callable[[str], None]) -> list[Unit]:
+        """The units of ``units`` to compute: those without a cell, and those whose cell
+        cannot be read back as results (each removed, and told to ``warn``)."""
+        todo = []
+        for unit in units:
+            path = self.path(unit)
+            if path.is_file():
+                problem = _unreadable(path)
+                if problem is None:
+                    continue
+                warn(f"warning: {path} is corrupt ({problem}); computing it again")
+                path.unlink(missing_ok=True)
+            todo.append(unit)
+        return todo
 
     def save(self, unit: Unit, table: pa.Table) -> None:
         atomic_write_bytes(self.path(unit), _table_bytes(table.cast(RESULTS_SCHEMA)))
@@ -98,6 +124,41 @@ class Store:
             {"v2vsim.sweep.config_id": self.config.config_id})
         atomic_write_bytes(self.out / RESULTS, _table_bytes(table))
         return self.out / RESULTS
+
+
+def _read_meta(path: Path) -> dict[str, Any]:
+    """The document of a results folder's meta.json; SweepConfigError saying what is wrong
+    with it when it is not one."""
+    def fail(what: str):
+        raise SweepConfigError(f"{path} is not a sweep's meta.json ({what}); use another "
+                               f"--out, or remove the folder to start again")
+
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        fail(f"cannot read it: {exc.strerror}")
+    except UnicodeDecodeError:
+        fail("not UTF-8 text")
+    except json.JSONDecodeError as exc:
+        fail(f"not JSON: {exc.msg} at line {exc.lineno} column {exc.colno}")
+    if not isinstance(doc, dict):
+        fail(f"a JSON {type(doc).__name__}, not an object")
+    if "config_id" not in doc:
+        fail("it has no config_id")
+    if not isinstance(doc["config_id"], str):
+        fail(f"config_id is {doc['config_id']!r}, not a configuration id")
+    return doc
+
+
+def _unreadable(path: Path) -> str | None:
+    """Why ``path`` is not a readable cell of :data:`RESULTS_SCHEMA` (None: it is)."""
+    try:
+        table = pq.read_table(path)
+    except (OSError, pa.ArrowException) as exc:
+        return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    if table.schema.names != RESULTS_SCHEMA.names:
+        return f"columns {', '.join(table.schema.names) or 'none'}"
+    return None
 
 
 def _versions() -> dict[str, str]:
