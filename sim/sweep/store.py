@@ -4,7 +4,8 @@ killed at any moment resumes with only the missing units.
 Layout of ``OUT``:
 
 * ``meta.json``: the configuration (and its id), package versions, seeds, the data and
-  model ids, the git commit; a folder holds one configuration only;
+  model ids, the git commit, the grid points and scenarios left out (``skipped``,
+  ``skipped_scenarios``); a folder holds one configuration on one dataset only;
 * ``cells/UNIT.parquet``: each unit's rows, written to a temporary name, flushed to disk
   and renamed into place (a reader sees the whole file or none); one that cannot be read
   back (damaged since) is removed and computed again;
