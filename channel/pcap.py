@@ -255,8 +255,12 @@ def write_pcap(path: str | os.PathLike, frames: Iterable[tuple], *, channel: int
                                   len(packet), len(packet)))
         chunks.append(packet)
     tmp = path.with_name(path.name + ".part")
-    tmp.write_bytes(b"".join(chunks))
-    os.replace(tmp, path)
+    try:
+        tmp.write_bytes(b"".join(chunks))
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # no half-written file left behind
+        raise
     return (len(chunks) - 1) // 2
 
 

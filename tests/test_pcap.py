@@ -206,6 +206,13 @@ def test_writer_rejects_bad_frames(tmp_path, item, message):
         write_pcap(tmp_path / "x.pcap", [item])
 
 
+def test_writer_leaves_no_part_file_when_the_write_fails(vectors, tmp_path):
+    (tmp_path / "taken").mkdir()  # a folder where the file should go: os.replace fails
+    with pytest.raises(IsADirectoryError):
+        write_pcap(tmp_path / "taken", [(0.0, 1, vectors[0])])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
+
+
 # --- malformed input -----------------------------------------------------------------------
 
 @pytest.fixture()
