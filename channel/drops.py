@@ -926,6 +926,9 @@ def parse_drop(spec: str, *, base_dir: str | Path | None = None) -> DropModel:
     if not spec.strip():
         raise DropSpecError("drop spec is empty; known models: " + ", ".join(_MODELS))
     parts = _SPLIT.split(spec.strip())
+    if any(not part.strip() for part in parts):
+        raise DropSpecError(f"empty drop model in {spec!r}: each side of '+' must name one "
+                            f"of {', '.join(_MODELS)}")
     models = [_parse_one(part.strip(), base_dir) for part in parts]
     return reduce(Compose, models)
 
