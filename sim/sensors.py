@@ -17,7 +17,8 @@ same seed gives the same errors, and one vehicle's do not depend on the others.
 Specs (:func:`parse_sensor`, for the command line and sweep configs): ``none`` (no sensor
 model: values as recorded, accuracy unavailable), ``perfect`` (the truth, accuracy 0.05 m),
 ``typical`` (a standalone GNSS receiver and CAN-bus sensors: 1 m, 30 s, 0.05 m/s,
-0.2 deg/s), or ``key=value`` pairs: ``gnss=1.0,tau=30,speed=0.05,yaw=0.2``.
+0.2 deg/s), or ``key=value`` pairs: ``gnss=1.0,tau=30,speed=0.05,yaw=0.2`` (each key at
+most once; a preset stands alone).
 """
 
 from __future__ import annotations
@@ -110,10 +111,17 @@ def parse_sensor(spec: str | SensorNoise | None) -> SensorNoise | None:
     for part in text.split(","):
         key, sep, value = part.partition("=")
         key = key.strip()
+        if not sep and key in (*_PRESETS, "none"):
+            raise SensorError(f"sensor spec {spec!r}: {key!r} is a whole spec and cannot "
+                              f"be combined with other settings; give none, perfect or "
+                              f"typical alone, or only key=value pairs (keys "
+                              f"{', '.join(_KEYS)})")
         if not sep or key not in _KEYS:
             raise SensorError(f"sensor spec {spec!r}: {part.strip()!r} is not one of "
                               f"none, perfect, typical or key=value with keys "
                               f"{', '.join(_KEYS)}")
+        if _KEYS[key] in values:
+            raise SensorError(f"sensor spec {spec!r}: {key} is given twice")
         try:
             values[_KEYS[key]] = float(value)
         except ValueError:
