@@ -7,10 +7,14 @@ other failures print one ``error: ...`` line (a full traceback only with ``--deb
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import logging
+import math
 import os
+import re
 import sys
+import tempfile
 import time
 from collections.abc import Iterable, Iterator
 from typing import IO, Callable
@@ -56,6 +60,196 @@ SENSOR_HELP = ("the senders' measurement errors: none (the data as they are; def
 
 
 # --------------------------------------------------------------------------------------
+# Option types: a bad value is an argparse usage error naming the option (exit 2)
+# --------------------------------------------------------------------------------------
+
+def _integer(low: int, high: int | None = None, high_text: str | None = None):
+    """An argparse type: an integer in [low, high] (no upper bound when `high` is None)."""
+    allowed = (f"an integer >= {low}" if high is None else
+               f"an integer in [{low}, {high_text or high}]")
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < low or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}")
+        return value
+    return parse
+
+
+#: Seeds: numpy takes any non-negative integer, torch's generators up to 2**64 - 1; the
+#: bound leaves room for the seeds derived from it.
+SEED = _integer(0, 2**63 - 1, "2**63 - 1")
+POSITIVE = _integer(1)
+NON_NEGATIVE = _integer(0)
+#: The medium is all-pairs: its work and memory grow as vehicles**2 x seconds (1000
+#: vehicles: about 25 s and 4 GB per simulated second on one core).
+MAX_VEHICLES = 1000
+
+
+def _positive_seconds(text: str) -> float:
+    """An argparse type: a finite duration > 0 [s]."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, "
+                                         f"got {text!r}")
+    return value
+
+
+def _non_empty(text: str) -> str:
+    """An argparse type: any text but the empty (or blank) one."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"must not be empty, got {text!r}")
+    return text
+
+
+_DASK_ADDRESS = re.compile(r"(?:[a-z][a-z0-9+.-]*://)?(?:\[[0-9a-f:.]+\]|[^\s:/\[\]]+)"
+                           r":(\d{1,5})", re.IGNORECASE)
+
+
+def _dask_address(text: str) -> str:
+    """An argparse type: a Dask scheduler address, HOST:PORT or SCHEME://HOST:PORT (e.g.
+    tcp://10.0.0.5:8786), as distributed's Client takes it."""
+    match = _DASK_ADDRESS.fullmatch(text.strip())
+    if not match or not 0 < int(match.group(1)) < 65536:
+        raise argparse.ArgumentTypeError(f"must be HOST:PORT or SCHEME://HOST:PORT (e.g. "
+                                         f"tcp://10.0.0.5:8786), got {text!r}")
+    return text.strip()
+
+
+ESTIMATORS_HELP = ("comma-separated estimator specs, NAME[:KEY=VALUE,...]; a KEY=VALUE "
+                   "after a comma belongs to the estimator before it, so "
+                   "'zoh,kalman:q_accel_mps3=1,q_yaw_dps2=2' is zoh and one Kalman filter "
+                   "with two parameters (default zoh,linear,kalman)")
+
+
+def _estimator_specs(text: str) -> list[str]:
+    """An argparse type: the ``--estimators`` list (grammar: :data:`ESTIMATORS_HELP`),
+    each spec checked by :func:`predictor.estimators.parse_estimator`; an estimator given
+    twice (blanks aside) is refused, as it would only be scored twice under one name."""
+    from predictor import PredictorError
+    from predictor.estimators import parse_estimator
+
+    specs: list[str] = []
+    for token in (t.strip() for t in text.split(",")):
+        if not token:
+            continue
+        if "=" in token and ":" not in token:
+            if not specs:
+                raise argparse.ArgumentTypeError(
+                    f"parameter {token!r} comes before any estimator name in {text!r}")
+            specs[-1] += ("," if ":" in specs[-1] else ":") + token
+        else:
+            specs.append(token)
+    if not specs:
+        raise argparse.ArgumentTypeError("must name at least one estimator (zoh, linear, "
+                                         "kalman)")
+    seen: dict[str, str] = {}
+    for spec in specs:
+        try:
+            parse_estimator(spec)
+        except PredictorError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+        key = "".join(spec.split())
+        if key in seen:
+            raise argparse.ArgumentTypeError(f"{spec!r} is given twice in {text!r}")
+        seen[key] = spec
+    return specs
+
+
+# --------------------------------------------------------------------------------------
+# Output paths: every output an option names is checked before any work is done
+# --------------------------------------------------------------------------------------
+
+FOLDER, FILE, NAME = "folder", "file", "name"
+"""Kinds of output: a folder (made if missing), a file (its folder made if missing), or
+a plain NAME that a command places inside each of its output folders."""
+
+
+def _outputs(*declared: tuple[str, str]) -> Callable[[argparse.Namespace], list]:
+    """For ``set_defaults(outputs=...)``: the (option, path, kind) of each declared
+    (option, kind) that was given."""
+    def outputs(args) -> list[tuple[str, str, str]]:
+        return [(option, getattr(args, option.lstrip("-").replace("-", "_")), kind)
+                for option, kind in declared]
+    return outputs
+
+
+def _check_outputs(args) -> None:
+    """Refuse, before any computing, an output path that cannot be written: an empty
+    path, a file (or a file on the way) where a folder is wanted, a folder where a file is
+    wanted, a folder that cannot be created or written in."""
+    for option, path, kind in getattr(args, "outputs", lambda a: [])(args):
+        if path is None:
+            continue
+        if not path.strip():
+            raise CLIError(f"{option}: the path is empty; give a {kind}"
+                           f"{' (. for the working folder)' if kind == FOLDER else ''}")
+        if kind == NAME:
+            name = path.rstrip("/" + (os.altsep or ""))
+            if os.path.basename(name) != name or name in ("", ".", ".."):
+                raise CLIError(f"{option} {path}: with --data this is a name written into "
+                               f"each scenario's run folder; give a name without a folder")
+        elif kind == FOLDER:
+            if os.path.lexists(path) and not os.path.isdir(path):
+                raise CLIError(f"{option} {path}: exists and is not a folder")
+            _check_folder(option, path, path)
+        else:
+            if os.path.isdir(path) or path.endswith(("/", os.altsep or "/")):
+                raise CLIError(f"{option} {path}: is a folder; give a file name")
+            if os.path.lexists(path) and not os.access(path, os.W_OK):
+                raise CLIError(f"{option} {path}: cannot write it: {os.strerror(errno.EACCES)}")
+            _check_folder(option, path, os.path.dirname(path) or ".")
+
+
+def _check_folder(option: str, path: str, folder: str) -> None:
+    """Check that `folder` (for `option`'s `path`) exists or can be made, and can be
+    written in: by making and removing an empty folder in the nearest existing one, which
+    also catches what permissions cannot tell (read-only or virtual file systems)."""
+    existing = os.path.abspath(folder)
+    while not os.path.lexists(existing):
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        raise CLIError(f"{option} {path}: {existing} is not a folder")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".v2v-check-", dir=existing))
+    except OSError as exc:
+        raise CLIError(f"{option} {path}: cannot write in {existing}: "
+                       f"{exc.strerror}") from None
+
+
+def _make_parent(path: str) -> None:
+    """Make the folder a file output goes into (checked by :func:`_check_outputs`)."""
+    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+
+
+def _os_error_message(args, exc: OSError) -> str:
+    """The one-line message of an OSError: naming the output option whose path it is
+    under (the longest), else the file and the OS reason."""
+    reason = os.strerror(exc.errno) if exc.errno else (exc.strerror or str(exc))
+    name = exc.filename
+    if name is None:  # pyarrow puts the path in the message only
+        match = re.search(r"file '([^']*)'", str(exc))
+        name = match.group(1) if match else None
+    if name is None:
+        return str(exc)
+    target = os.path.abspath(os.fsdecode(name))
+    outputs = [(o, p) for o, p, k in getattr(args, "outputs", lambda a: [])(args)
+               if p and k != NAME]
+    for option, path in sorted(outputs, key=lambda op: -len(os.path.abspath(op[1]))):
+        root = os.path.abspath(path)
+        if target == root or target.startswith(root.rstrip(os.sep) + os.sep):
+            where = "" if target == root else f" ({os.fsdecode(name)})"
+            return f"cannot write {option} {path}{where}: {reason}"
+    return f"{os.fsdecode(name)}: {reason}"
+
+
+# --------------------------------------------------------------------------------------
 # Input and output
 # --------------------------------------------------------------------------------------
 
@@ -80,15 +274,29 @@ def _records(args) -> Iterator[tuple[int, str]]:
 
 
 def _open_input(path: str) -> IO[str]:
+    """--file as text: UTF-8, with bytes that are not kept as surrogates, as Python reads
+    stdin, so one bad line is one bad record (:func:`_not_utf8`) and the others go on."""
     if path == "-":
         return sys.stdin
+    if os.path.isdir(path):
+        raise CLIError(f"cannot read --file {path}: it is a folder")
     try:
-        return open(path, encoding="utf-8")
+        return open(path, encoding="utf-8", errors="surrogateescape")
     except OSError as exc:
         raise CLIError(f"cannot read --file {path}: {exc.strerror}") from None
 
 
+def _not_utf8(text: str) -> str | None:
+    """Why a record read with ``errors="surrogateescape"`` is not UTF-8 text (None: it is)."""
+    for column, char in enumerate(text, start=1):
+        if "\udc80" <= char <= "\udcff":
+            return f"not UTF-8 text: byte 0x{ord(char) - 0xdc00:02x} at column {column}"
+    return None
+
+
 def _parse_hex(text: str) -> bytes:
+    if (why := _not_utf8(text)) is not None:
+        raise j2735.J2735DecodeError(why)
     compact = "".join(text.split())
     if compact[:2].lower() == "0x":
         compact = compact[2:]
@@ -100,6 +308,8 @@ def _parse_hex(text: str) -> bytes:
 
 
 def _parse_json(text: str):
+    if (why := _not_utf8(text)) is not None:
+        raise j2735.J2735EncodeError(why)
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
@@ -232,14 +442,20 @@ def cmd_scenarios_events(args) -> int:
 
 
 def cmd_scenarios_plot(args) -> int:
+    import pyarrow.compute as pc
+
     from sim.events import find_lane_changes
     from sim.plots import lane_change_profiles, plot_profiles, plot_scenario
 
     ds = _read(args.dir)
-    os.makedirs(args.out, exist_ok=True)
+    if not ds.scenario_ids:
+        raise CLIError(f"{args.dir}: the dataset has no scenarios to plot")
     scenario = args.scenario or ds.scenario_ids[0]
     if scenario not in ds.scenario_ids:
         raise CLIError(f"--scenario {scenario!r} is not in {args.dir}")
+    if not pc.any(pc.equal(ds.trajectories.column("scenario_id"), scenario)).as_py():
+        raise CLIError(f"{args.dir}: scenario {scenario!r} has no trajectory rows to plot")
+    os.makedirs(args.out, exist_ok=True)
     written = [plot_scenario(ds, scenario, os.path.join(args.out, f"{scenario}.png"))]
     if args.compare:
         other = _read(args.compare)
@@ -274,20 +490,26 @@ def _progress(env, seconds: float, stream):
 
 def cmd_channel_simulate(args) -> int:
     if args.data:
+        for option, value in (("--vehicles", args.vehicles), ("--seconds", args.seconds)):
+            if value is not None:
+                raise CLIError(f"{option} does not apply with --data (each scenario has "
+                               f"its own vehicles and duration)")
         return _simulate_dataset(args)
+    for option, given in (("--scenario", args.scenario is not None),
+                          ("--sensor", _sensor(args) is not None)):
+        if given:
+            raise CLIError(f"{option} applies only with --data (the platoons are sent as "
+                           f"they are)")
     import simpy
 
     from channel import parse_drop, simulate
     from sim.geodesy import LocalFrame
     from sim.traffic import Platoons
 
+    args.vehicles = 10 if args.vehicles is None else args.vehicles
+    args.seconds = 10.0 if args.seconds is None else args.seconds
     drop = parse_drop(args.drop)
-    try:
-        traffic = Platoons(args.vehicles)
-    except ValueError as exc:
-        raise CLIError(str(exc)) from None
-    if not args.seconds > 0:
-        raise CLIError(f"--seconds must be > 0, got {args.seconds}")
+    traffic = Platoons(args.vehicles)
     log.info("simulating %d vehicles for %g s, drop %s, seed %d", args.vehicles,
              args.seconds, drop.spec, args.seed)
     env = simpy.Environment()
@@ -300,6 +522,14 @@ def cmd_channel_simulate(args) -> int:
     return EXIT_OK
 
 
+def _simulate_outputs(args) -> list[tuple[str, str, str]]:
+    """channel simulate's outputs: with --data, --pcap and --pcap-received name a file
+    and a folder inside each scenario's run folder."""
+    inside = NAME if args.data else None
+    return [("--out", args.out, FOLDER), ("--pcap", args.pcap, inside or FILE),
+            ("--pcap-received", args.pcap_received, inside or FOLDER)]
+
+
 def _write_run(result, out: str, args) -> None:
     from channel import write_pcap
 
@@ -307,6 +537,7 @@ def _write_run(result, out: str, args) -> None:
     print(f"wrote {len(result.tx_time_s)} transmissions and their receptions to {out}")
     if args.pcap:
         pcap = args.pcap if not args.data else os.path.join(out, os.path.basename(args.pcap))
+        _make_parent(pcap)
         count = write_pcap(pcap, ((float(t), int(s), result.frame(i)) for i, (t, s) in
                                   enumerate(zip(result.tx_time_s, result.tx_sender))))
         print(f"wrote {count} frames to {pcap}")
@@ -377,6 +608,7 @@ def cmd_channel_trace(args) -> int:
         raise CLIError(str(exc)) from None
     if not sequences:
         raise CLIError(f"{args.dir}: no scenario with a host and msgCnt values to trace")
+    _make_parent(args.out)
     write_trace(sequences, args.out)
     lost = sum(lost_counts(sequences).values())
     frames = sum(len(s) for s in sequences.values())
@@ -398,20 +630,20 @@ def cmd_channel_plot(args) -> int:
 # v2v reconstruct
 # --------------------------------------------------------------------------------------
 
+def _g4(value) -> str:
+    """A score to 4 significant digits; "-" when there is none (every frame was lost)."""
+    return "-" if value is None else f"{value:.4g}"
+
+
 def cmd_reconstruct(args) -> int:
     import pyarrow.parquet as pq
 
     from channel import parse_drop
-    from predictor.estimators import parse_estimator
     from sim import reconstruct
     from sim.broadcast import scenario_frames
 
     drop = parse_drop(args.drop)
-    estimators = [e.strip() for e in args.estimators.split(",") if e.strip()]
-    if not estimators:
-        raise CLIError("--estimators must name at least one estimator (zoh, linear, kalman)")
-    for spec in estimators:
-        parse_estimator(spec)
+    estimators = args.estimators  # checked by _estimator_specs
     sensor = _sensor(args)
     ds = _read(args.data)
     failed: list[tuple[str, str]] = []
@@ -429,8 +661,8 @@ def cmd_reconstruct(args) -> int:
     pq.write_table(table, os.path.join(args.out, "errors.parquet"))
     figure = reconstruct.plot_example(result, os.path.join(args.out, "reconstruction.png"))
     for row in table.to_pylist():
-        print(f"{row['estimator']:>10} {row['signal']:<20} rmse {row['rmse']:.4g} "
-              f"p90 {row['p90_abs']:.4g} n {row['n']}")
+        print(f"{row['estimator']:>10} {row['signal']:<20} rmse {_g4(row['rmse'])} "
+              f"p90 {_g4(row['p90_abs'])} n {row['n']}")
     print(f"wrote {os.path.join(args.out, 'errors.parquet')} and {figure}")
     return EXIT_RECORD_FAILED if failed else EXIT_OK
 
@@ -443,11 +675,15 @@ def cmd_train(args) -> int:
     from predictor.errors import PredictorError
     from sim.train import train
 
+    sensor = _sensor(args)
+    if sensor is not None and args.histories != "received" and not args.drop_aware:
+        raise CLIError("--sensor applies only with --histories received or --drop-aware "
+                       "(the truth histories are the dataset's values)")
     try:
         info = train(args.data, args.out, model=args.model, seed=args.seed,
                      split_seed=args.split_seed, stride_steps=args.stride,
                      histories=args.histories, drop_aware=args.drop_aware,
-                     sensor=_sensor(args),
+                     sensor=sensor,
                      sources=[s for arg in args.source or () for s in arg.split(",") if s],
                      **({"mirror": True} if args.mirror else {}))
     except PredictorError as exc:
@@ -474,10 +710,10 @@ def _add_train(commands, common) -> None:
                     help="paper: the paper's NAR/NARX/RNN (default); paper-residual: the same "
                          "with the lateral dead-reckoning residual as the RNN's fourth input; "
                          "gru: a GRU sequence model")
-    tr.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
-    tr.add_argument("--split-seed", type=int, default=0,
+    tr.add_argument("--seed", type=SEED, default=0, help="training seed (default 0)")
+    tr.add_argument("--split-seed", type=SEED, default=0,
                     help="seed of the scenario split (default 0)")
-    tr.add_argument("--stride", type=int, default=10, metavar="STEPS",
+    tr.add_argument("--stride", type=POSITIVE, default=10, metavar="STEPS",
                     help="steps between a target's training windows (default 10, one a "
                          "second; 1 or 2 for small data such as NGSIM)")
     tr.add_argument("--histories", choices=("truth", "received"), default="truth",
@@ -497,7 +733,7 @@ def _add_train(commands, common) -> None:
     tr.add_argument("--source", action="append", metavar="SRC",
                     help="train only on scenarios whose source is SRC (e.g. ngsim:US-101); "
                          "repeat or comma-separate for several")
-    tr.set_defaults(func=cmd_train)
+    tr.set_defaults(func=cmd_train, outputs=_outputs(("--out", FOLDER)))
 
 
 # --------------------------------------------------------------------------------------
@@ -536,20 +772,26 @@ def _add_evaluate(commands, common) -> None:
     ev.add_argument("--windows", choices=("all", "lane_change"), default="all",
                     help="all windows (default) or those around the lane changes of "
                          "'v2v scenarios events'")
-    ev.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
-    ev.add_argument("--n-boot", type=int, default=200, help="bootstrap replicates (200)")
-    ev.set_defaults(func=cmd_evaluate)
+    ev.add_argument("--seed", type=SEED, default=0, help="bootstrap seed (default 0)")
+    ev.add_argument("--n-boot", type=NON_NEGATIVE, default=200,
+                    help="bootstrap replicates (200; 0: no intervals)")
+    ev.set_defaults(func=cmd_evaluate, outputs=_outputs(("--out", FOLDER)))
 
 
 # --------------------------------------------------------------------------------------
 # v2v sweep
 # --------------------------------------------------------------------------------------
 
+def _sweep_out(args) -> str:
+    """The results folder: --out, or sweep (sweep-quick with --quick)."""
+    return args.out if args.out is not None else "sweep-quick" if args.quick else "sweep"
+
+
 def cmd_sweep(args) -> int:
     from sim.sweep import load_config, run_sweep
 
     config = load_config(args.config, quick=args.quick)
-    out = args.out or ("sweep-quick" if args.quick else "sweep")
+    out = _sweep_out(args)
     summary = run_sweep(config, out, workers=args.workers, dask_scheduler=args.dask_scheduler,
                         quiet=args.quiet)
     print(f"wrote {summary['results']} ({summary['units']} units, {summary['ran']} run now, "
@@ -560,6 +802,14 @@ def cmd_sweep(args) -> int:
 # --------------------------------------------------------------------------------------
 # Parser
 # --------------------------------------------------------------------------------------
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose usage errors (a bad option value, a missing argument) are one
+    ``error: ...`` line and exit status 2, like every other error of the command."""
+
+    def error(self, message: str):
+        raise CLIError(f"{message} (see {self.prog} --help)")
+
 
 def _common() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
@@ -572,7 +822,7 @@ def _common() -> argparse.ArgumentParser:
 
 def build_parser() -> argparse.ArgumentParser:
     common = _common()
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="v2v", parents=[common],
         description="v2vsim: J2735 BSMs over a lossy V2V channel.")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
@@ -615,9 +865,9 @@ def build_parser() -> argparse.ArgumentParser:
                                         "distractors)")
     gen.add_argument("--n", type=int, help="number of scenarios (default: the default set, "
                                            "enough cut-ins for >= 90 test cut-ins)")
-    gen.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    gen.add_argument("--seed", type=SEED, default=0, help="random seed (default 0)")
     gen.add_argument("--out", required=True, metavar="DIR", help="dataset folder to write")
-    gen.set_defaults(func=cmd_scenarios_generate)
+    gen.set_defaults(func=cmd_scenarios_generate, outputs=_outputs(("--out", FOLDER)))
     imp = scen_commands.add_parser("import", parents=[common],
                                    help="real recordings into the data model")
     imp.add_argument("source", choices=("ngsim", "bsmp1", "nyc"),
@@ -629,7 +879,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "(US-101, Lankershim, Peachtree; default US-101); the CommonRoad "
                           "table names its own")
     imp.add_argument("--out", required=True, metavar="DIR", help="dataset folder to write")
-    imp.set_defaults(func=cmd_scenarios_import)
+    imp.set_defaults(func=cmd_scenarios_import, outputs=_outputs(("--out", FOLDER)))
     ev = scen_commands.add_parser("events", parents=[common],
                                   help="find lane changes and cut-ins: DIR/events.parquet")
     ev.add_argument("dir", metavar="DIR", help="dataset folder")
@@ -637,11 +887,11 @@ def build_parser() -> argparse.ArgumentParser:
     plot = scen_commands.add_parser("plot", parents=[common],
                                     help="top-down view and lateral offset of a scenario")
     plot.add_argument("dir", metavar="DIR", help="dataset folder")
-    plot.add_argument("--scenario", help="scenario id (default: the first)")
+    plot.add_argument("--scenario", type=_non_empty, help="scenario id (default: the first)")
     plot.add_argument("--compare", metavar="DIR2",
                       help="also plot lane-change lateral profiles of DIR against DIR2")
     plot.add_argument("--out", default=".", metavar="FOLDER", help="where to write PNGs")
-    plot.set_defaults(func=cmd_scenarios_plot)
+    plot.set_defaults(func=cmd_scenarios_plot, outputs=_outputs(("--out", FOLDER)))
 
     chan = commands.add_parser("channel", parents=[common], help="the simulated DSRC channel",
                                description="BSM broadcast over a lossy DSRC channel (SimPy).")
@@ -656,14 +906,18 @@ def build_parser() -> argparse.ArgumentParser:
                        help="broadcast the vehicles of this dataset's scenarios instead "
                             "(each scenario to OUT/SCENARIO_ID; --vehicles and --seconds "
                             "do not apply)")
-    simul.add_argument("--scenario", action="append", metavar="ID",
+    simul.add_argument("--scenario", action="append", metavar="ID", type=_non_empty,
                        help="with --data: only this scenario (repeatable)")
-    simul.add_argument("--vehicles", type=int, default=10, help="number of vehicles (10)")
-    simul.add_argument("--seconds", type=float, default=10.0, help="simulated time [s] (10)")
+    simul.add_argument("--vehicles", type=_integer(1, MAX_VEHICLES),
+                       help=f"number of vehicles (default 10, at most {MAX_VEHICLES}: every "
+                            f"vehicle hears every other, so the work grows as vehicles "
+                            f"squared)")
+    simul.add_argument("--seconds", type=_positive_seconds,
+                       help="simulated time [s] (default 10)")
     simul.add_argument("--drop", default="none",
                        help="drop model: none, bernoulli:p=P, gilbert-elliott:loss=L,burst=B, "
                             "distance[:k=v,...], trace:FILE, or A+B (default none)")
-    simul.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    simul.add_argument("--seed", type=SEED, default=0, help="random seed (default 0)")
     simul.add_argument("--sensor", default="none", help="with --data: " + SENSOR_HELP)
     simul.add_argument("--out", required=True, metavar="DIR", help="folder to write")
     simul.add_argument("--pcap", metavar="FILE", help="also write what was sent as pcap")
@@ -671,7 +925,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="also write, per receiver, what it received (received-ID.pcap)")
     simul.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                        help="show a progress bar on stderr (default: when it is a terminal)")
-    simul.set_defaults(func=cmd_channel_simulate)
+    simul.set_defaults(func=cmd_channel_simulate, outputs=_simulate_outputs)
     ctrace = chan_commands.add_parser(
         "trace", parents=[common], help="per-link reception sequences of a real log, as a "
                                         "trace file for --drop trace:FILE",
@@ -679,12 +933,12 @@ def build_parser() -> argparse.ArgumentParser:
                     "dataset (e.g. 'v2v scenarios import nyc ...') and write a trace file.")
     ctrace.add_argument("dir", metavar="DIR", help="a dataset folder with msg_cnt")
     ctrace.add_argument("--out", required=True, metavar="FILE", help="trace CSV to write")
-    ctrace.set_defaults(func=cmd_channel_trace)
+    ctrace.set_defaults(func=cmd_channel_trace, outputs=_outputs(("--out", FILE)))
     cplot = chan_commands.add_parser("plot", parents=[common],
                                      help="IRT distribution and reception timeline of a run")
     cplot.add_argument("dir", metavar="DIR", help="a folder written by 'channel simulate'")
     cplot.add_argument("--out", metavar="PNG", help="image to write (default DIR/channel.png)")
-    cplot.set_defaults(func=cmd_channel_plot)
+    cplot.set_defaults(func=cmd_channel_plot, outputs=_outputs(("--out", FILE)))
 
     recon = commands.add_parser(
         "reconstruct", parents=[common], help="rebuild lost BSMs with each estimator and score",
@@ -695,14 +949,13 @@ def build_parser() -> argparse.ArgumentParser:
     recon.add_argument("--data", required=True, metavar="DIR", help="a dataset folder")
     recon.add_argument("--drop", default="bernoulli:p=0.4",
                        help="drop model spec, as for 'v2v channel simulate' (bernoulli:p=0.4)")
-    recon.add_argument("--estimators", default="zoh,linear,kalman",
-                       help="comma-separated estimator specs (zoh,linear,kalman; parameters "
-                            "as kalman:q_accel=...)")
-    recon.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    recon.add_argument("--estimators", type=_estimator_specs, default="zoh,linear,kalman",
+                       help=ESTIMATORS_HELP)
+    recon.add_argument("--seed", type=SEED, default=0, help="random seed (default 0)")
     recon.add_argument("--sensor", default="none", help=SENSOR_HELP + "; the errors are "
                        "measured against the true motion")
     recon.add_argument("--out", required=True, metavar="DIR", help="folder to write")
-    recon.set_defaults(func=cmd_reconstruct)
+    recon.set_defaults(func=cmd_reconstruct, outputs=_outputs(("--out", FOLDER)))
 
     _add_train(commands, common)
     _add_evaluate(commands, common)
@@ -717,13 +970,15 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--config", metavar="FILE.toml", help="settings to change (see "
                                                              "examples/sweep.toml)")
     sweep.add_argument("--out", metavar="DIR", help="results folder (sweep, or sweep-quick)")
-    sweep.add_argument("--workers", type=int, help="local worker processes (all cores)")
-    sweep.add_argument("--dask-scheduler", metavar="ADDRESS",
-                       help="run the cells on this Dask cluster instead")
+    sweep.add_argument("--workers", type=POSITIVE, help="local worker processes (all cores)")
+    sweep.add_argument("--dask-scheduler", metavar="ADDRESS", type=_dask_address,
+                       help="run the cells on this Dask cluster instead (HOST:PORT or "
+                            "SCHEME://HOST:PORT, e.g. tcp://10.0.0.5:8786)")
     sweep.add_argument("--quick", action="store_true",
                        help="a small version of the same grid (about a minute)")
     sweep.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    sweep.set_defaults(func=cmd_sweep)
+    sweep.set_defaults(func=cmd_sweep,
+                       outputs=lambda a: [("--out", _sweep_out(a), FOLDER)])
 
     demo = commands.add_parser("demo", parents=[common],
                                help="show a BSM encoded and decoded (the codec in one look)")
@@ -747,10 +1002,15 @@ def _configure_logging(verbosity: int) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Run ``v2v`` with `argv` (default: the process arguments); returns the exit status."""
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except CLIError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     debug = getattr(args, "debug", False)
     _configure_logging(getattr(args, "verbose", 0) + (2 if debug else 0))
     try:
+        _check_outputs(args)
         return args.func(args)
     except _user_errors() as exc:
         if debug:
@@ -763,6 +1023,12 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_OK
     except KeyboardInterrupt:
         return 130
+    except OSError as exc:
+        # The file system said no (a full disk, a folder gone since the check): not a bug.
+        if debug:
+            raise
+        print(f"error: {_os_error_message(args, exc)}", file=sys.stderr)
+        return EXIT_USAGE
     except Exception as exc:  # noqa: BLE001 - the one place a user sees an unexpected bug
         if debug:
             raise

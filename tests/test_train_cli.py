@@ -61,9 +61,9 @@ def test_train_errors_are_one_line(dataset, tmp_path, capsys):
     code = main(["train", "--data", str(tmp_path / "missing"), "--out", str(tmp_path / "m")])
     err = capsys.readouterr().err
     assert code == 2 and err.startswith("error: ") and len(err.splitlines()) == 1
-    with pytest.raises(SystemExit):
-        main(["train", "--data", str(dataset), "--out", str(tmp_path / "m"), "--model", "x"])
-    capsys.readouterr()
+    code = main(["train", "--data", str(dataset), "--out", str(tmp_path / "m"), "--model", "x"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("error: argument --model: invalid choice: 'x'")
     code = main(["train", "--data", str(dataset), "--out", str(tmp_path / "m"), "--mirror"])
     assert code == 2 and capsys.readouterr().err == (
         "error: mirror is a setting of the gru model, not of 'paper'\n")
