@@ -685,6 +685,11 @@ def cmd_train(args) -> int:
     print(f"trained {info['model']} on {w['train']} window(s), early-stopped on {w['val']} "
           f"({w['test']} left for test) in {info['fit_s']:.1f} s")
     print(f"wrote {info['out']}")
+    if info["skipped"]:
+        # Each left-out scenario was logged as it was found; a bad record: exit 1.
+        print(f"error: trained without {len(info['skipped'])} scenario(s) whose BSMs cannot "
+              f"be put on the air, e.g. {info['skipped'][0]['error']}", file=sys.stderr)
+        return EXIT_RECORD_FAILED
     return EXIT_OK
 
 
@@ -781,15 +786,24 @@ def _sweep_out(args) -> str:
 
 
 def cmd_sweep(args) -> int:
-    from sim.sweep import load_config, run_sweep
+    from sim.sweep import SweepError, load_config, run_sweep
 
     config = load_config(args.config, quick=args.quick)
     out = _sweep_out(args)
-    summary = run_sweep(config, out, workers=args.workers, dask_scheduler=args.dask_scheduler,
-                        quiet=args.quiet)
+    try:
+        summary = run_sweep(config, out, workers=args.workers,
+                            dask_scheduler=args.dask_scheduler, quiet=args.quiet)
+        status = EXIT_OK
+    except SweepError as exc:
+        if exc.summary is None:  # it could not finish
+            raise
+        # It finished without some scenarios: each was reported as it was left out; the
+        # results of the others are written. A bad record, so exit 1, not a usage error.
+        print(f"error: {exc}", file=sys.stderr)
+        summary, status = exc.summary, EXIT_RECORD_FAILED
     print(f"wrote {summary['results']} ({summary['units']} units, {summary['ran']} run now, "
           f"{summary['total_s']:.0f} s) and {summary.get('report', '')}")
-    return EXIT_OK
+    return status
 
 
 # --------------------------------------------------------------------------------------

@@ -71,8 +71,10 @@ def test_a_bad_test_scenario_is_left_out_reported_once_and_the_sweep_exits_non_z
     (tmp_path / "bad.toml").write_text(_toml(config))
     code = main(["sweep", "--config", str(tmp_path / "bad.toml"), "--out",
                  str(tmp_path / "out"), "-q"])
-    err = capsys.readouterr().err.splitlines()
-    assert code != 0
+    captured = capsys.readouterr()
+    err = captured.err.splitlines()
+    assert code == 1  # a bad record, not a usage error: the results of the others are out
+    assert captured.out.startswith(f"wrote {tmp_path / 'out' / 'results.parquet'}")
     assert [line for line in err if BAD in line and "left out" in line] == [
         f"left out of the test scenarios: scenario {BAD}, vehicle 0, t_s=0.7: coreData.lat: "
         f"95.0 deg is outside [-90, 90] deg (at index 7)"]
@@ -237,3 +239,30 @@ def test_more_bad_configs_fail_with_one_line_naming_the_key(tmp_path, capsys, te
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and message in err[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_train_on_received_histories_leaves_a_bad_scenario_out_and_exits_1(
+        tmp_path, data, capsys, monkeypatch):
+    import sim.train
+    from predictor import TrainConfig
+
+    fresh = sim.train.make_model
+    monkeypatch.setattr(sim.train, "make_model", lambda *a, **kw: fresh(
+        *a, train=TrainConfig(max_epochs=1), **kw))  # what is trained does not matter here
+    code = main(["train", "--data", str(data["bad_train"]), "--out", str(tmp_path / "m"),
+                 "--histories", "received", "--seed", "0"])
+    captured = capsys.readouterr()
+    assert code == 1
+    assert (tmp_path / "m" / "model.json").is_file()  # the model of the others is written
+    assert f"wrote {tmp_path / 'm'}" in captured.out
+    assert captured.err.splitlines()[-1].startswith(
+        f"error: trained without 1 scenario(s) whose BSMs cannot be put on the air, e.g. "
+        f"scenario {TRAIN}")
+
+
+def test_a_config_file_that_is_not_utf8_is_refused_naming_it(tmp_path):
+    path = tmp_path / "sweep.toml"
+    path.write_bytes(b"seeds = [0]\n\xff\xfe\n")
+    with pytest.raises(SweepConfigError,
+                       match=rf"{path}: not TOML: not UTF-8 text \(byte 0xff at offset 12\)"):
+        load_config(path)

@@ -249,6 +249,10 @@ def load_config(path: str | Path | None = None, *, quick: bool = False,
             values = tomllib.loads(Path(path).read_text(encoding="utf-8"))
         except OSError as exc:
             raise SweepConfigError(f"{path}: cannot read: {exc.strerror}") from None
+        except UnicodeDecodeError as exc:
+            raise SweepConfigError(f"{path}: not TOML: not UTF-8 text (byte "
+                                   f"0x{exc.object[exc.start]:02x} at offset {exc.start})"
+                                   ) from None
         except tomllib.TOMLDecodeError as exc:
             raise SweepConfigError(f"{path}: not TOML: {exc}") from None
     values.update({k: v for k, v in overrides.items() if v is not None})
