@@ -39,6 +39,7 @@ from predictor.errors import InputError  # noqa: E402
 from predictor.split import split_by_scenario  # noqa: E402
 
 from .dataset import Dataset, read_dataset  # noqa: E402
+from .events import read_events  # noqa: E402
 from .windows import build_windows, dataset_id  # noqa: E402
 
 __all__ = ["WINDOW_CHOICES", "evaluate", "model_provenance", "plot_cut_in", "plot_p90"]
@@ -81,7 +82,7 @@ def evaluate(data: str | Path, out: str | Path, *, model: str | Path | None = No
     ds = read_dataset(data)
     data_id = dataset_id(data)
     events_file = Path(data) / "events.parquet"  # written by 'v2v scenarios events'
-    events = pq.read_table(events_file) if events_file.is_file() else None
+    events = read_events(events_file) if events_file.exists() else None
     w = build_windows(ds, events=events)
     models = list(BASELINES)
     info = {"data": str(data), "data_id": data_id, "model": None, "windows": windows,

@@ -26,9 +26,10 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from sim.dataset import Dataset
+from sim.dataset import Dataset, conform, read_parquet
 
-__all__ = ["EVENT_SCHEMA", "WINDOW_SCHEMA", "evaluation_windows", "find_lane_changes"]
+__all__ = ["EVENT_SCHEMA", "WINDOW_SCHEMA", "evaluation_windows", "find_lane_changes",
+           "read_events"]
 
 MAX_STEP_S = 0.15
 """Longest time step [s] between two samples that can show a crossing (1.5 x 0.1 s)."""
@@ -52,6 +53,13 @@ EVENT_SCHEMA = pa.schema([
     pa.field("gap_m", pa.float64()),                        # to the follower [m]
 ])
 """Columns of the events table (``events.parquet``)."""
+
+
+def read_events(path) -> pa.Table:
+    """The events table in ``events.parquet`` (written by ``v2v scenarios events``), in
+    :data:`EVENT_SCHEMA`; a DatasetError names a file that is damaged, not Parquet or
+    without the event columns."""
+    return conform(read_parquet(path), EVENT_SCHEMA, f"{path}: events")
 
 WINDOW_SCHEMA = pa.schema([
     pa.field("scenario_id", pa.string(), nullable=False),

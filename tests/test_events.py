@@ -8,11 +8,13 @@ import math
 import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pcsv
+import pyarrow.parquet as pq
 import pytest
 
 import sim.events
-from sim.dataset import Dataset
-from sim.events import EVENT_SCHEMA, WINDOW_SCHEMA, evaluation_windows, find_lane_changes
+from sim.dataset import Dataset, DatasetError
+from sim.events import (EVENT_SCHEMA, WINDOW_SCHEMA, evaluation_windows, find_lane_changes,
+                        read_events)
 from sim.geodesy import ANN_ARBOR
 
 LANE_M = 3.7
@@ -84,6 +86,20 @@ def test_a_cut_in_with_its_follower():
     assert event["cut_in"]
     (far,) = find_lane_changes(ds, cut_in_gap_m=10.0).to_pylist()
     assert not far["cut_in"] and far["follower_id"] == 2
+
+
+def test_read_events_round_trip_and_broken_files(tmp_path):
+    events = find_lane_changes(road_dataset({1: (100.0, 20.0, lane_change(2, 1), 101),
+                                             2: (85.0, 20.0, keep(1), 101)}))
+    path = tmp_path / "events.parquet"
+    pq.write_table(events, path)
+    assert read_events(path).equals(events)
+    pq.write_table(events.drop_columns(["cut_in"]), path)
+    with pytest.raises(DatasetError, match=f"{path}: events: required column cut_in"):
+        read_events(path)
+    path.write_bytes(b"garbage")
+    with pytest.raises(DatasetError, match=f"{path}: not a readable Parquet file"):
+        read_events(path)
 
 
 def test_an_index_change_without_a_lateral_shift_is_not_a_lane_change():
