@@ -10,14 +10,15 @@ Wireshark-ready pcap files. Depends only on :mod:`j2735`.
 from .drops import (Bernoulli, Compose, Distance, DropModel, GilbertElliott, LinkDropper,
                     NoDrop, Trace, parse_drop)
 from .errors import ChannelError, DropSpecError
-from .log import ReceptionLog, link_stats, summarize
+from .log import LogFileError, ReceptionLog, link_stats, read_log_table, summarize
 from .medium import LatencyModel, Medium, simulate
 from .pcap import PcapError, PcapRecord, iter_pcap, read_bsms, read_pcap, write_pcap
 from .radio import BatchEncoded, FrameSource, Radio
 
 __all__ = [
     "BatchEncoded", "Bernoulli", "ChannelError", "Compose", "Distance", "DropModel", "DropSpecError",
-    "FrameSource", "GilbertElliott", "LatencyModel", "LinkDropper", "Medium", "NoDrop", "PcapError",
-    "PcapRecord", "Radio", "ReceptionLog", "Trace", "iter_pcap", "link_stats", "parse_drop",
-    "read_bsms", "read_pcap", "simulate", "summarize", "write_pcap",
+    "FrameSource", "GilbertElliott", "LatencyModel", "LinkDropper", "LogFileError", "Medium",
+    "NoDrop", "PcapError", "PcapRecord", "Radio", "ReceptionLog", "Trace", "iter_pcap",
+    "link_stats", "parse_drop", "read_bsms", "read_log_table", "read_pcap", "simulate",
+    "summarize", "write_pcap",
 ]

@@ -34,8 +34,9 @@ import pyarrow.parquet as pq
 
 from .errors import ChannelError
 
-__all__ = ["LogBuilder", "ReceptionLog", "link_stats", "summarize", "IRT_PERCENTILES",
-           "TRANSMISSIONS_FILE", "RECEPTIONS_FILE", "SUMMARY_FILE"]
+__all__ = ["LogBuilder", "LogFileError", "ReceptionLog", "link_stats", "read_log_table",
+           "summarize", "IRT_PERCENTILES", "TRANSMISSIONS_FILE", "RECEPTIONS_FILE",
+           "SUMMARY_FILE"]
 
 #: File names inside a run folder.
 TRANSMISSIONS_FILE = "transmissions.parquet"
@@ -48,6 +49,36 @@ _META_KEY = b"v2vsim.channel"
 
 #: The inter-reception-time percentiles the summary reports (and the maximum).
 IRT_PERCENTILES = (50, 90, 99)
+
+
+class LogFileError(ChannelError):
+    """A file of a run folder is missing, damaged or not the reception log's; the message
+    names the file and what is wrong with it."""
+
+
+def read_log_table(path: str | Path, columns: list[str] | None = None) -> pa.Table:
+    """The Parquet table at `path` (only `columns`, if given) of a run folder.
+
+    Raises :class:`LogFileError` naming the file and the problem (missing, a folder, not
+    Parquet or damaged, a column missing), never the Parquet library's own error.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise LogFileError(f"{path}: no such file (not a run folder of 'v2v channel "
+                           f"simulate'?)")
+    if path.is_dir():
+        raise LogFileError(f"{path}: is a folder, not a Parquet file")
+    try:
+        names = pq.read_schema(path).names
+        missing = [name for name in columns or () if name not in names]
+        if missing:
+            raise LogFileError(f"{path}: no column(s) {', '.join(missing)}; it has "
+                               f"{', '.join(names)}")
+        return pq.read_table(path, columns=columns)
+    except (OSError, pa.ArrowException) as exc:  # pyarrow's IO errors are OSErrors too
+        reason = (getattr(exc, "strerror", None) or str(exc)).strip().splitlines()[0]
+        reason = reason.rsplit("': ", 1)[-1]      # without the path that arrow repeats
+        raise LogFileError(f"{path}: not a readable Parquet file ({reason})") from None
 
 
 def _index_lut(vehicles: np.ndarray) -> np.ndarray:
@@ -239,9 +270,12 @@ class ReceptionLog:
     def read(cls, in_dir: str | Path) -> ReceptionLog:
         """Read a folder written by :meth:`write`."""
         folder = Path(in_dir)
-        tx = pq.read_table(folder / TRANSMISSIONS_FILE)
-        rx = pq.read_table(folder / RECEPTIONS_FILE, columns=["tx_index", "receiver"])
-        info = json.loads((tx.schema.metadata or {}).get(_META_KEY, b"{}"))
+        tx = read_log_table(folder / TRANSMISSIONS_FILE)
+        rx = read_log_table(folder / RECEPTIONS_FILE, columns=["tx_index", "receiver"])
+        try:
+            info = json.loads((tx.schema.metadata or {}).get(_META_KEY, b"{}"))
+        except ValueError:
+            info = {}
         if info.get("schema_version") != LOG_SCHEMA_VERSION:
             raise ChannelError(f"{folder / TRANSMISSIONS_FILE}: schema_version "
                              f"{info.get('schema_version')!r}, expected {LOG_SCHEMA_VERSION}")

@@ -141,10 +141,10 @@ def plot_profiles(named: dict[str, list[tuple[np.ndarray, np.ndarray]]],
 def plot_channel(run_dir: str | Path, path: str | Path, max_links: int = 12) -> Path:
     """The inter-reception time (IRT) distribution of a channel run, and a reception
     timeline of its first links (a tick per received frame; gaps are losses)."""
-    import pyarrow.parquet as pq
+    from channel.log import RECEPTIONS_FILE, read_log_table
 
-    rx = pq.read_table(Path(run_dir) / "receptions.parquet",
-                       columns=["sender", "receiver", "tx_time_s", "rx_time_s"])
+    rx = read_log_table(Path(run_dir) / RECEPTIONS_FILE,
+                        columns=["sender", "receiver", "tx_time_s", "rx_time_s"])
     sender = rx.column("sender").to_numpy()
     receiver = rx.column("receiver").to_numpy()
     rx_time = rx.column("rx_time_s").to_numpy()

@@ -9,8 +9,9 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from channel import ChannelError
 from channel.log import (RECEPTIONS_FILE, SUMMARY_FILE, TRANSMISSIONS_FILE, LogBuilder,
-                         ReceptionLog, link_stats, summarize)
+                         LogFileError, ReceptionLog, link_stats, read_log_table, summarize)
 from channel.medium import simulate
 
 
@@ -145,6 +146,26 @@ def test_parquet_round_trip_of_a_lossy_log(tmp_path):
     back = ReceptionLog.read(tmp_path)
     assert back.equals(log)
     assert link_stats(back)["bursts"].tolist() == [3, 1]
+
+
+def test_a_broken_run_file_is_a_channel_error_naming_it(tmp_path):
+    simulate(3, 1.0, None, seed=1).write(tmp_path)
+    path = tmp_path / RECEPTIONS_FILE
+    assert read_log_table(path, ["receiver"]).column_names == ["receiver"]
+    with pytest.raises(LogFileError, match=f"{path}: no column\\(s\\) rx_s; it has tx_index"):
+        read_log_table(path, ["receiver", "rx_s"])
+    whole = path.read_bytes()
+    for content in (whole[:len(whole) // 2], b"garbage", b""):
+        path.write_bytes(content)
+        with pytest.raises(LogFileError, match=f"{path}: not a readable Parquet file"):
+            ReceptionLog.read(tmp_path)
+    path.unlink()
+    with pytest.raises(LogFileError, match=f"{path}: no such file"):
+        ReceptionLog.read(tmp_path)
+    path.mkdir()
+    with pytest.raises(LogFileError, match=f"{path}: is a folder"):
+        read_log_table(path)
+    assert issubclass(LogFileError, ChannelError)
 
 
 def test_arrow_tables_of_an_empty_log():
