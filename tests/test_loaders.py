@@ -281,8 +281,15 @@ def test_original_ngsim_windows_and_parameters(tmp_path):
     assert pc.max(ds.trajectories.column("t_s")).as_py() == pytest.approx(3.9)
     with pytest.raises(LoadError, match="window_s must be a positive number of seconds"):
         load_ngsim_original(path, "US-101", window_s=0)
-    with pytest.raises(LoadError, match="location 'I-80' is not one of"):
+    with pytest.raises(LoadError) as caught:
         load_ngsim_original(path, "I-80")
+    assert str(caught.value) == ("location 'I-80' is not one of the NGSIM sites US-101, "
+                                 "Lankershim, Peachtree")      # nothing a CLI user can't do
+    with pytest.raises(LoadError, match="I-80' is not one of .*; another site needs both "
+                                        "origin and bearing_deg \\(no bearing_deg given\\)"):
+        load_ngsim_original(path, "I-80", origin=NGSIM_SITES["US-101"].origin)
+    assert load_ngsim_original(path, "I-80", origin=NGSIM_SITES["US-101"].origin,
+                               bearing_deg=10.0).trajectories.num_rows
 
 
 @pytest.mark.parametrize("change, message", [
@@ -304,7 +311,7 @@ def test_original_ngsim_conflicting_duplicate(tmp_path):
     rows = original_rows()
     clash = rows[0].replace(",2,0,0,", ",3,0,0,", 1)
     with pytest.raises(LoadError, match=r"lines 2 and \d+: Vehicle_ID 1 has Frame_ID 1000 "
-                                        r"twice with different Lane_ID"):
+                                        r"twice with different Lane_ID \(2, 3\)$"):
         load_ngsim_original(write_original(tmp_path / "us101.csv", rows + [clash]), "US-101")
 
 
@@ -457,6 +464,59 @@ def test_nyc_bad_records(tmp_path, core, message):
     path = tmp_path / "e.json"
     path.write_text(json.dumps(nyc_event(**core)), encoding="utf-8")
     with pytest.raises(LoadError, match=message):
+        load_nyc(path)
+
+
+def test_nyc_without_bsms_or_without_the_host_is_refused(tmp_path):
+    path = tmp_path / "e.json"
+    event = nyc_event()
+    event["bsmList"] = []
+    path.write_text(json.dumps(event), encoding="utf-8")
+    with pytest.raises(LoadError, match=f"{path}: no BSMs in bsmList"):
+        load_nyc(path)
+    event = nyc_event()
+    event["eventHeader"]["hostVehID"] = "DEADBEEF"
+    path.write_text(json.dumps(event), encoding="utf-8")
+    with pytest.raises(LoadError, match=r"hostVehID = 'DEADBEEF' sent none of the BSMs in "
+                                        r"bsmList; their ids are \['0A0B0C0D'\]"):
+        load_nyc(path)
+
+
+@pytest.mark.parametrize("load", [load_nyc, load_ngsim, load_bsmp1,
+                                  lambda path: load_ngsim_original(path, "US-101")])
+def test_a_folder_or_a_file_that_is_not_utf8_text_is_refused(tmp_path, load):
+    with pytest.raises(LoadError, match=f"{tmp_path}: is a folder, not a file"):
+        load(tmp_path)
+    path = tmp_path / "x.csv"
+    path.write_bytes(b"\xff\xfe\x00garbage\n")
+    with pytest.raises(LoadError, match=f"{path}: not UTF-8 text \\(line 1, byte 0xff\\)"):
+        load(path)
+
+
+def test_a_csv_with_bad_bytes_further_down_is_refused_naming_the_line(tmp_path):
+    path = tmp_path / "b.csv"
+    row = "1,1,1,0,7,1,0,42.3,-83.7,250,20.0,90,0,0,0,0,0,0,0"
+    path.write_bytes(f"{BSMP1_HEADER}\n{row}\n".encode() + b"1,1,1,\xe9,7\n")
+    with pytest.raises(LoadError, match=f"{path}: not UTF-8 text \\(line 3, byte 0xe9\\)"):
+        load_bsmp1(path)
+    gz = tmp_path / "t.csv.gz"
+    gz.write_bytes(b"not gzip")
+    with pytest.raises(LoadError, match=f"{gz}: cannot be read"):
+        load_ngsim(gz)
+
+
+def test_echoed_input_is_cut_to_80_characters(tmp_path):
+    path = tmp_path / "b.csv"
+    path.write_text('{"eventHeader": ' + "x" * 80_000 + "\n", encoding="utf-8")
+    with pytest.raises(LoadError) as caught:
+        load_bsmp1(path)
+    header = str(caught.value).split("; the header is ")[1]
+    assert len(header) == 80 and header.endswith("...")
+    path = tmp_path / "e.json"
+    event = nyc_event()
+    event["eventHeader"]["eventLocationBin"] = ["NY"] * 1000
+    path.write_text(json.dumps(event), encoding="utf-8")
+    with pytest.raises(LoadError, match=r"eventLocationBin = \['NY', .{60,70}\.\.\.: not a str$"):
         load_nyc(path)
 
 

@@ -1,4 +1,5 @@
-"""What every loader shares: the error, strict CSV reading, kinematics, table assembly.
+"""What every loader shares: the error, reading source files, strict CSV, kinematics,
+table assembly.
 
 Rows are handled as whole columns: a loader sorts its rows by (scenario, vehicle, time), so
 each vehicle's track is one contiguous slice, described per row by ``start`` (index of the
@@ -8,6 +9,7 @@ track's ends, so the whole table is processed at once with numpy.
 
 from __future__ import annotations
 
+import codecs
 import json
 from pathlib import Path
 from typing import NoReturn
@@ -35,6 +37,66 @@ class LoadError(DatasetError):
     """
 
 
+MAX_ECHO = 80
+"""Most characters of a source's value that a message repeats (:func:`echo`)."""
+
+
+def echo(value, *, raw: bool = False) -> str:
+    """`value` as a message shows it: its repr (numpy scalars as plain numbers; with `raw`,
+    the text itself), cut to :data:`MAX_ECHO` characters with an ellipsis, so a wrong file
+    never floods the error."""
+    value = value.item() if isinstance(value, np.generic) else value
+    text = str(value) if raw else repr(value)
+    return text if len(text) <= MAX_ECHO else text[:MAX_ECHO - 3] + "..."
+
+
+# --------------------------------------------------------------------------------------
+# Source files
+# --------------------------------------------------------------------------------------
+
+def source_file(path: Path) -> Path:
+    """`path`, checked to be a readable file; else a LoadError saying what it is."""
+    if path.is_dir():
+        raise LoadError(f"{path}: is a folder, not a file")
+    try:
+        with open(path, "rb"):
+            pass
+    except OSError as exc:
+        raise LoadError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    return path
+
+
+def read_text(path: Path) -> str:
+    """The whole of a UTF-8 text file (a LoadError if it cannot be read or is not UTF-8)."""
+    data = source_file(path).read_bytes()
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise LoadError(f"{path}: not UTF-8 text ({_position(data, exc.start)})") from None
+
+
+def _not_utf8(path: Path) -> str | None:
+    """Where a (plain or compressed) file first stops being UTF-8 ("line N, byte 0xXX"),
+    or None if it is UTF-8 throughout (the slow path of an error message)."""
+    decoder = codecs.getincrementaldecoder("utf-8")()
+    line = 1
+    with pa.input_stream(str(path), compression="detect") as stream:
+        while block := stream.read(1 << 20):
+            pending = decoder.getstate()[0]
+            try:
+                decoder.decode(block)
+            except UnicodeDecodeError as exc:
+                return _position(pending + block, exc.start, line)
+            line += block.count(b"\n")
+    return None
+
+
+def _position(data: bytes, index: int, first_line: int = 1) -> str:
+    """"line N, byte 0xXX" of ``data[index]``, data's first line being `first_line`."""
+    line = first_line + data.count(b"\n", 0, index)
+    return f"line {line}, byte 0x{data[index]:02x}"
+
+
 # --------------------------------------------------------------------------------------
 # Strict CSV
 # --------------------------------------------------------------------------------------
@@ -44,9 +106,17 @@ _PARSE = pcsv.ParseOptions(ignore_empty_lines=False)
 
 def read_header(path: Path) -> list[str]:
     """The column names on the first line of a CSV file (plain or compressed)."""
-    with pa.input_stream(str(path), compression="detect") as stream:
-        head = stream.read(1 << 16)
-    line = head.split(b"\n", 1)[0].decode("utf-8-sig", errors="replace").strip()
+    source_file(path)
+    try:
+        with pa.input_stream(str(path), compression="detect") as stream:
+            head = stream.read(1 << 16)
+    except (OSError, pa.ArrowException) as exc:
+        raise LoadError(f"{path}: cannot be read ({exc})") from None
+    first = head.split(b"\n", 1)[0].removeprefix(codecs.BOM_UTF8)
+    try:  # incremental: a header longer than `head` may end inside a character
+        line = codecs.getincrementaldecoder("utf-8")().decode(first).strip()
+    except UnicodeDecodeError as exc:
+        raise LoadError(f"{path}: not UTF-8 text ({_position(first, exc.start)})") from None
     if not line:
         raise LoadError(f"{path}: empty file (no header line)")
     return [name.strip() for name in line.split(",")]
@@ -64,10 +134,10 @@ def read_csv(path: Path, columns: dict[str, pa.DataType], *, nullable: tuple[str
     missing = [name for name in columns if name not in header]
     if missing:
         raise LoadError(f"{path}: missing column(s) {', '.join(missing)}; the header is "
-                        f"{','.join(header)}")
+                        f"{echo(','.join(header), raw=True)}")
     extra = [name for name in header if name not in columns]
     if extra and not extra_ok:
-        raise LoadError(f"{path}: unexpected column(s) {', '.join(extra)}")
+        raise LoadError(f"{path}: unexpected column(s) {echo(', '.join(extra), raw=True)}")
     convert = pcsv.ConvertOptions(column_types=columns, include_columns=list(columns),
                                   null_values=[""], strings_can_be_null=True)
     try:
@@ -83,6 +153,9 @@ def read_csv(path: Path, columns: dict[str, pa.DataType], *, nullable: tuple[str
 
 def _diagnose(path: Path, columns: dict[str, pa.DataType], exc: Exception) -> NoReturn:
     """Raise a LoadError naming the first cell that does not parse (slow path)."""
+    where = _not_utf8(path)
+    if where:
+        raise LoadError(f"{path}: not UTF-8 text ({where})")
     as_text = pcsv.ConvertOptions(column_types={name: pa.string() for name in columns},
                                   include_columns=list(columns), null_values=[],
                                   strings_can_be_null=False)
@@ -112,7 +185,7 @@ def _diagnose(path: Path, columns: dict[str, pa.DataType], exc: Exception) -> No
             try:
                 number(text)
             except ValueError:
-                raise LoadError(f"{path}: line {row + 2}: {name} = {text!r} is not "
+                raise LoadError(f"{path}: line {row + 2}: {name} = {echo(text)} is not "
                                 f"{'an integer' if number is int else 'a number'}") from None
     raise LoadError(f"{path}: cannot be read: {exc}") from None
 
@@ -127,7 +200,7 @@ def _check_column(path: Path, table: pa.Table, name: str, nullable: bool) -> Non
         bad = ~np.isfinite(values) & ~null
         if bad.any():
             row = int(np.flatnonzero(bad)[0])
-            raise LoadError(f"{path}: line {row + 2}: {name} = {float(values[row])!r} is "
+            raise LoadError(f"{path}: line {row + 2}: {name} = {echo(values[row])} is "
                             f"not a finite number")
 
 
@@ -144,8 +217,7 @@ def check(path: Path, lines: np.ndarray, bad: np.ndarray, name: str, values: np.
     """
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        value = values[i].item() if hasattr(values[i], "item") else values[i]
-        raise LoadError(f"{path}: line {int(lines[i]) + 2}: {name} = {value!r}: {rule}")
+        raise LoadError(f"{path}: line {int(lines[i]) + 2}: {name} = {echo(values[i])}: {rule}")
 
 
 # --------------------------------------------------------------------------------------

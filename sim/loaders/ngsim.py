@@ -34,7 +34,7 @@ import pyarrow as pa
 from sim.dataset import Dataset
 from sim.geodesy import LocalFrame, Origin
 
-from ._common import (LoadError, check, column, dataset, heading_from_track, read_csv,
+from ._common import (LoadError, check, column, dataset, echo, heading_from_track, read_csv,
                       read_header, scenario_row, split_at_gaps, track_bounds, turning)
 from ._lanes import lane_indices
 
@@ -108,12 +108,13 @@ def load_ngsim(path: str | Path, *, locations: list[str] | None = None) -> Datas
     unknown = ~np.isin(location, list(NGSIM_SITES))
     if unknown.any():
         row = int(np.flatnonzero(unknown)[0])
-        raise LoadError(f"{path}: line {row + 2}: location = {str(location[row])!r} is not "
+        raise LoadError(f"{path}: line {row + 2}: location = {echo(str(location[row]))} is not "
                         f"one of {', '.join(NGSIM_SITES)}")
     if locations is not None:
         bad = [name for name in locations if name not in NGSIM_SITES]
         if bad:
-            raise LoadError(f"locations: {bad[0]!r} is not one of {', '.join(NGSIM_SITES)}")
+            raise LoadError(f"locations: {echo(bad[0])} is not one of "
+                            f"{', '.join(NGSIM_SITES)}")
         table = table.filter(pa.array(np.isin(location, locations)))
     scenario_names, scenario = np.unique(column(table, "scenario").astype(str),
                                          return_inverse=True)
@@ -196,8 +197,12 @@ def load_ngsim_original(path: str | Path, location: str, *, window_s: float | No
     path = Path(path)
     site = NGSIM_SITES.get(location)
     if site is None and (origin is None or bearing_deg is None):
-        raise LoadError(f"location {location!r} is not one of {', '.join(NGSIM_SITES)}; give "
-                        f"origin and bearing_deg for another site")
+        message = f"location {echo(location)} is not one of the NGSIM sites " \
+                  f"{', '.join(NGSIM_SITES)}"
+        if origin is not None or bearing_deg is not None:  # a caller who can give both
+            message += (f"; another site needs both origin and bearing_deg (no "
+                        f"{'bearing_deg' if origin is not None else 'origin'} given)")
+        raise LoadError(message)
     origin = origin or site.origin
     bearing = site.bearing_deg if bearing_deg is None else float(bearing_deg)
     if window_s is not None and not window_s > 0:
@@ -279,7 +284,7 @@ def _drop_duplicates(path: Path, c: dict) -> tuple[dict, int]:
                     f"{path}: lines {int(s['line'][i - 1]) + 2} and {int(s['line'][i]) + 2}: "
                     f"Vehicle_ID {int(s['Vehicle_ID'][i])} has Frame_ID "
                     f"{int(s['Frame_ID'][i])} twice with different {name} "
-                    f"({s[name][i - 1]!r}, {s[name][i]!r})")
+                    f"({echo(s[name][i - 1])}, {echo(s[name][i])})")
     keep = np.sort(order[~repeat])
     return {name: values[keep] for name, values in c.items()}, int(repeat.sum())
 

@@ -34,7 +34,7 @@ import pyarrow as pa
 from sim.dataset import Dataset
 from sim.geodesy import LocalFrame, Origin
 
-from ._common import LoadError, dataset, scenario_row
+from ._common import LoadError, dataset, echo, read_text, scenario_row
 
 LOADER = "sim.loaders.nyc/1"
 
@@ -61,18 +61,23 @@ def load_nyc(path: str | Path, *, origin: Origin | None = None) -> Dataset:
     """A NYC CV pilot event file as a Dataset; `origin` overrides the borough's."""
     path = Path(path)
     try:
-        event = json.loads(path.read_text(encoding="utf-8"))
+        event = json.loads(read_text(path))
     except json.JSONDecodeError as exc:
         raise LoadError(f"{path}: not JSON: {exc}") from None
     header = _get(path, event, "eventHeader", dict, "the event")
     host = _get(path, header, "hostVehID", str, "eventHeader")
     records = _get(path, event, "bsmList", list, "the event")
+    if not records:
+        raise LoadError(f"{path}: no BSMs in bsmList (it is empty)")
     if origin is None:
         origin = _borough(path, header)
     rows = [_record(path, i, record) for i, record in enumerate(records)]
     ids: dict[str, int] = {}
     for row in rows:
         ids.setdefault(row["id"], len(ids) + 1)
+    if host not in ids:
+        raise LoadError(f"{path}: eventHeader.hostVehID = {echo(host)} sent none of the BSMs "
+                        f"in bsmList; their ids are {echo(list(ids))}")
     by_vehicle = sorted(range(len(rows)), key=lambda i: (ids[rows[i]["id"]], rows[i]["T_s"], i))
     rows = [rows[i] for i in by_vehicle]
     n = len(rows)
@@ -116,7 +121,7 @@ def _get(path: Path, parent: dict, key: str, kind: type, where: str):
         raise LoadError(f"{path}: {where}: no {key!r}")
     value = parent[key]
     if not isinstance(value, kind):
-        raise LoadError(f"{path}: {where}.{key} = {value!r}: not a {kind.__name__}")
+        raise LoadError(f"{path}: {where}.{key} = {echo(value)}: not a {kind.__name__}")
     return value
 
 
@@ -125,7 +130,7 @@ def _borough(path: Path, header: dict) -> Origin:
     parts = bin_.split("-")
     code = parts[1] if len(parts) > 1 else ""
     if code not in NYC_BOROUGHS:
-        raise LoadError(f"{path}: eventHeader.eventLocationBin = {bin_!r}: no borough code of "
+        raise LoadError(f"{path}: eventHeader.eventLocationBin = {echo(bin_)}: no borough code of "
                         f"{', '.join(NYC_BOROUGHS)}; pass origin=")
     return NYC_BOROUGHS[code]
 
@@ -163,10 +168,10 @@ def _number(path: Path, parent: dict, key: str, where: str) -> float:
     value = parent[key]
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not math.isfinite(value):
-        raise LoadError(f"{path}: {where}.{key} = {value!r}: not a finite number")
+        raise LoadError(f"{path}: {where}.{key} = {echo(value)}: not a finite number")
     return value
 
 
 def _rule(path: Path, where: str, key: str, value, ok: bool, allowed: str) -> None:
     if not ok:
-        raise LoadError(f"{path}: {where}.{key} = {value!r}: must be {allowed}")
+        raise LoadError(f"{path}: {where}.{key} = {echo(value)}: must be {allowed}")
