@@ -1,7 +1,8 @@
 """Real driving data into the trajectory data model (:mod:`sim.dataset`).
 
 Each loader reads one source file into a :class:`sim.dataset.Dataset`; a bad value raises
-:class:`LoadError` naming the file, the line or record, the field and the value.
+:class:`LoadError` naming the file, the line or record, the field and the value (cut to 80
+characters), and so does a path that is a folder, unreadable, or not UTF-8 text.
 
 * :func:`load_ngsim`: NGSIM trajectories, the CommonRoad flat table (US-101, Lankershim,
   Peachtree); :func:`load_ngsim_original`: the original NGSIM CSV format.

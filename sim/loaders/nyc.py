@@ -4,7 +4,8 @@ One file is one event (a warning the host's device raised): ``eventHeader`` and 
 each record one BSM the host sent or received. The pilot obfuscated time and place: positions
 are ``coreData.X_m``/``Y_m``/``Z_m`` [m] in a local east/north/up frame, times ``T_s`` [s]
 relative to the event. One scenario per file, id the file's stem; ``host`` is
-``eventHeader.hostVehID``, every other sender ``remote``.
+``eventHeader.hostVehID``, every other sender ``remote``. An event without BSMs, or whose
+host sent none of them, is refused.
 
 Field by field: X_m, Y_m -> x_m, y_m; lat/lon/elevation from them at a nominal origin in the
 borough that ``eventLocationBin`` names (:data:`NYC_BOROUGHS`; the real place is hidden);
