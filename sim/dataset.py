@@ -460,8 +460,12 @@ def read_dataset(folder: str | Path) -> Dataset:
         raise DatasetError(f"{folder}/meta.json: schema_version {version!r}; this v2vsim "
                            f"reads {SCHEMA_VERSION}")
     meta.pop("schema_version")
-    return Dataset(read_parquet(paths["trajectories.parquet"]),
-                   read_parquet(paths["scenarios.parquet"]), meta)
+    trajectories = read_parquet(paths["trajectories.parquet"])
+    scenarios = read_parquet(paths["scenarios.parquet"])
+    try:
+        return Dataset(trajectories, scenarios, meta)
+    except DatasetError as exc:
+        raise DatasetError(f"{folder}: {exc}") from None   # which dataset, of --data/--compare
 
 
 def read_parquet(path: str | Path, *, columns: list[str] | None = None,

@@ -153,6 +153,16 @@ def test_duplicate_and_empty_scenarios_are_refused():
     assert empty.trajectories.num_rows == 0            # no scenarios at all is a dataset
 
 
+def test_read_dataset_names_the_folder_of_a_bad_value(tmp_path):
+    ds = _small()
+    write_dataset(ds, tmp_path)
+    pq.write_table(_with(ds.trajectories, "msg_cnt", [1, 2, 500]),
+                   tmp_path / "trajectories.parquet")
+    with pytest.raises(DatasetError, match=re.escape(f"{tmp_path}: trajectories.msg_cnt: 500 "
+                                                     f"at scenario s1")):
+        read_dataset(tmp_path)
+
+
 def test_logged_bsms_keep_their_times_and_may_repeat_a_fix():
     """Rows with a msg_cnt are a BSM log's: off the 0.1 s grid, and two BSMs may share a time
     (the NYC repeated fix); sampled rows may not."""
