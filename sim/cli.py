@@ -442,8 +442,6 @@ def cmd_scenarios_events(args) -> int:
 
 
 def cmd_scenarios_plot(args) -> int:
-    import pyarrow.compute as pc
-
     from sim.events import find_lane_changes
     from sim.plots import lane_change_profiles, plot_profiles, plot_scenario
 
@@ -453,8 +451,6 @@ def cmd_scenarios_plot(args) -> int:
     scenario = args.scenario or ds.scenario_ids[0]
     if scenario not in ds.scenario_ids:
         raise CLIError(f"--scenario {scenario!r} is not in {args.dir}")
-    if not pc.any(pc.equal(ds.trajectories.column("scenario_id"), scenario)).as_py():
-        raise CLIError(f"{args.dir}: scenario {scenario!r} has no trajectory rows to plot")
     os.makedirs(args.out, exist_ok=True)
     written = [plot_scenario(ds, scenario, os.path.join(args.out, f"{scenario}.png"))]
     if args.compare:

@@ -308,8 +308,5 @@ def test_plot_of_a_dataset_without_rows(capsys, tiny, tmp_path):
                   empty)
     message = error(capsys, "scenarios", "plot", empty, "--out", tmp_path / "png")
     assert str(empty) in message and "no scenarios" in message
-    no_rows = tmp_path / "no_rows"
-    write_dataset(Dataset(ds.trajectories.slice(0, 0), ds.scenarios, ds.meta), no_rows)
-    message = error(capsys, "scenarios", "plot", no_rows, "--out", tmp_path / "png")
-    assert str(no_rows) in message and ds.scenario_ids[0] in message
     assert not (tmp_path / "png").exists()
+    # (a scenario without trajectory rows is refused by the data model: test_dataset)
