@@ -87,18 +87,34 @@ NON_NEGATIVE = _integer(0)
 #: The medium is all-pairs: its work and memory grow as vehicles**2 x seconds (1000
 #: vehicles: about 25 s and 4 GB per simulated second on one core).
 MAX_VEHICLES = 1000
+#: The longest run [s] (a day), and the most link decisions one may log: vehicles x
+#: (vehicles - 1) x 10 Hz x seconds (about 60 bytes each in memory: 100 million, 6 GB).
+MAX_SECONDS = 86_400.0
+MAX_RECEPTIONS = 100_000_000
+#: Bootstrap resamples: enough for a stable 95 % interval many times over; each costs a
+#: pass over every window.
+MAX_N_BOOT = 10_000
 
 
 def _positive_seconds(text: str) -> float:
-    """An argparse type: a finite duration > 0 [s]."""
+    """An argparse type: a finite duration in (0, MAX_SECONDS] [s]."""
     try:
         value = float(text)
     except ValueError:
         value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, "
-                                         f"got {text!r}")
+    if not (math.isfinite(value) and 0 < value <= MAX_SECONDS):
+        raise argparse.ArgumentTypeError(f"must be a number of seconds > 0 and at most "
+                                         f"{MAX_SECONDS:.0f} (a day), got {text!r}")
     return value
+
+
+def _sources(text: str) -> list[str]:
+    """An argparse type: comma-separated source names (``ngsim:US-101``), none empty."""
+    names = [name.strip() for name in text.split(",")]
+    if not all(names):
+        raise argparse.ArgumentTypeError(f"must be source names separated by commas, with "
+                                         f"none empty, got {text!r}")
+    return names
 
 
 def _non_empty(text: str) -> str:
@@ -183,10 +199,22 @@ def _outputs(*declared: tuple[str, str]) -> Callable[[argparse.Namespace], list]
 def _check_outputs(args) -> None:
     """Refuse, before any computing, an output path that cannot be written: an empty
     path, a file (or a file on the way) where a folder is wanted, a folder where a file is
-    wanted, a folder that cannot be created or written in."""
-    for option, path, kind in getattr(args, "outputs", lambda a: [])(args):
-        if path is None:
+    wanted, a folder that cannot be created or written in, two outputs at one path, or a
+    file output at a path a folder output writes (an output's optional fourth item: the
+    names it writes into its folder)."""
+    declared = [(entry + ((),))[:4] for entry in
+                getattr(args, "outputs", lambda a: [])(args) if entry[1] is not None]
+    taken: dict[str, str] = {}
+    for option, path, kind, names in declared:
+        if kind == NAME or not path.strip():
             continue
+        here = os.path.abspath(path)
+        if here in taken:
+            raise CLIError(f"{option} {path}: is also the path of {taken[here]}; give "
+                           f"each output its own")
+        taken[here] = option
+        taken.update({os.path.join(here, name): f"{option}'s {name}" for name in names})
+    for option, path, kind, _ in declared:
         if not path.strip():
             raise CLIError(f"{option}: the path is empty; give a {kind}"
                            f"{' (. for the working folder)' if kind == FOLDER else ''}")
@@ -429,13 +457,12 @@ def _read(folder: str):
 
 
 def cmd_scenarios_events(args) -> int:
-    import pyarrow.parquet as pq
-
-    from sim.events import find_lane_changes
+    from sim.events import find_lane_changes, write_events
+    from sim.windows import dataset_id
 
     events = find_lane_changes(_read(args.dir))
     path = os.path.join(args.dir, "events.parquet")
-    pq.write_table(events, path)
+    write_events(events, path, dataset_id(args.dir))
     cut_ins = sum(events.column("cut_in").to_pylist())
     print(f"wrote {events.num_rows} lane change(s), {cut_ins} cut-in(s), to {path}")
     return EXIT_OK
@@ -504,6 +531,12 @@ def cmd_channel_simulate(args) -> int:
 
     args.vehicles = 10 if args.vehicles is None else args.vehicles
     args.seconds = 10.0 if args.seconds is None else args.seconds
+    decisions = args.vehicles * (args.vehicles - 1) * args.seconds * 10
+    if decisions > MAX_RECEPTIONS:
+        raise CLIError(f"--vehicles {args.vehicles} --seconds {args.seconds:g}: "
+                       f"{decisions:.3g} link decisions (vehicles x (vehicles - 1) x 10 Hz x "
+                       f"seconds) to log; at most {MAX_RECEPTIONS:.3g} (about 6 GB): fewer "
+                       f"vehicles or a shorter run")
     drop = parse_drop(args.drop)
     traffic = Platoons(args.vehicles)
     log.info("simulating %d vehicles for %g s, drop %s, seed %d", args.vehicles,
@@ -521,8 +554,12 @@ def cmd_channel_simulate(args) -> int:
 def _simulate_outputs(args) -> list[tuple[str, str, str]]:
     """channel simulate's outputs: with --data, --pcap and --pcap-received name a file
     and a folder inside each scenario's run folder."""
+    from channel.log import RECEPTIONS_FILE, SUMMARY_FILE, TRANSMISSIONS_FILE
+
     inside = NAME if args.data else None
-    return [("--out", args.out, FOLDER), ("--pcap", args.pcap, inside or FILE),
+    return [("--out", args.out, FOLDER, () if args.data else
+             (TRANSMISSIONS_FILE, RECEPTIONS_FILE, SUMMARY_FILE)),
+            ("--pcap", args.pcap, inside or FILE),
             ("--pcap-received", args.pcap_received, inside or FOLDER)]
 
 
@@ -554,6 +591,8 @@ def _simulate_dataset(args) -> int:
     sensor = _sensor(args)
     ds = _read(args.data)
     scenarios = ds.scenario_ids
+    if not scenarios:
+        raise CLIError(f"--data {args.data}: the dataset has no scenarios to put on the air")
     wanted = args.scenario or scenarios
     known = set(scenarios)
     unknown = [s for s in wanted if s not in known]
@@ -673,7 +712,7 @@ def cmd_train(args) -> int:
                      split_seed=args.split_seed, stride_steps=args.stride,
                      histories=args.histories, drop_aware=args.drop_aware,
                      sensor=sensor,
-                     sources=[s for arg in args.source or () for s in arg.split(",") if s],
+                     sources=[s for arg in args.source or () for s in arg],
                      **({"mirror": True} if args.mirror else {}))
     except PredictorError as exc:
         raise CLIError(str(exc)) from None
@@ -724,7 +763,7 @@ def _add_train(commands, common) -> None:
     tr.add_argument("--mirror", action="store_true",
                     help="gru: also train on left/right mirrored copies of the windows "
                          "(helps small data such as NGSIM; twice the training time)")
-    tr.add_argument("--source", action="append", metavar="SRC",
+    tr.add_argument("--source", action="append", metavar="SRC", type=_sources,
                     help="train only on scenarios whose source is SRC (e.g. ngsim:US-101); "
                          "repeat or comma-separate for several")
     tr.set_defaults(func=cmd_train, outputs=_outputs(("--out", FOLDER)))
@@ -767,7 +806,7 @@ def _add_evaluate(commands, common) -> None:
                     help="all windows (default) or those around the lane changes of "
                          "'v2v scenarios events'")
     ev.add_argument("--seed", type=SEED, default=0, help="bootstrap seed (default 0)")
-    ev.add_argument("--n-boot", type=NON_NEGATIVE, default=200,
+    ev.add_argument("--n-boot", type=_integer(0, MAX_N_BOOT), default=200,
                     help="bootstrap replicates (200; 0: no intervals)")
     ev.set_defaults(func=cmd_evaluate, outputs=_outputs(("--out", FOLDER)))
 
@@ -916,7 +955,9 @@ def build_parser() -> argparse.ArgumentParser:
                             f"vehicle hears every other, so the work grows as vehicles "
                             f"squared)")
     simul.add_argument("--seconds", type=_positive_seconds,
-                       help="simulated time [s] (default 10)")
+                       help=f"simulated time [s] (default 10, at most {MAX_SECONDS:.0f}; "
+                            f"and vehicles x (vehicles - 1) x 10 Hz x seconds at most "
+                            f"{MAX_RECEPTIONS:.0e})")
     simul.add_argument("--drop", default="none",
                        help="drop model: none, bernoulli:p=P, gilbert-elliott:loss=L,burst=B, "
                             "distance[:k=v,...], trace:FILE, or A+B (default none)")

@@ -18,6 +18,7 @@ a trajectory row), the value and the rule:
 * ``t_s`` is >= 0 and on the :data:`predictor.DT_S` (0.1 s) grid, one row per vehicle and
   step; rows with a ``msg_cnt`` are logged BSMs and keep their log's times (two may share
   one: a repeated fix, or one BSM heard twice);
+* a scenario's origin is a WGS-84 point (latitude in [-90, 90], longitude in [-180, 180]);
 * ``msg_cnt`` is 0..127 (J2735 MsgCount), ``lane`` >= 0, ``role``, ``phase`` and ``kind``
   are in :data:`ROLES`, :data:`PHASES` and :data:`SCENARIO_KINDS`;
 * a scenario has exactly one row in ``scenarios`` and at least one trajectory row;
@@ -183,6 +184,15 @@ def _check_values(ds: Dataset) -> None:
     for table, name, allowed in ((tr, "phase", PHASES), (sc, "kind", SCENARIO_KINDS)):
         _check_category(table.column(name), name, allowed)
     _check_finite(sc, "scenarios", _floats(SCENARIO_SCHEMA))
+    for name, low, high in (("origin_lat_deg", -90.0, 90.0), ("origin_lon_deg", -180.0, 180.0)):
+        values = sc.column(name).to_numpy()
+        bad = (values < low) | (values > high)
+        if bad.any():
+            i = _first(bad)
+            raise DatasetError(f"scenarios.{name}: {float(values[i])!r} at scenario "
+                               f"{sc.column('scenario_id')[i].as_py()}"
+                               f"{_more(int(bad.sum()), 'other scenario')}: must be in "
+                               f"[{low:g}, {high:g}] deg (WGS-84)")
     _check_finite(tr, "trajectories", _floats(TRAJECTORY_SCHEMA, but="t_s"))  # t_s: below
     ids = sc.column("scenario_id").combine_chunks()
     if pc.count_distinct(ids).as_py() != len(ids):

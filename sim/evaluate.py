@@ -82,7 +82,7 @@ def evaluate(data: str | Path, out: str | Path, *, model: str | Path | None = No
     ds = read_dataset(data)
     data_id = dataset_id(data)
     events_file = Path(data) / "events.parquet"  # written by 'v2v scenarios events'
-    events = read_events(events_file) if events_file.exists() else None
+    events = read_events(events_file, data_id) if events_file.exists() else None
     w = build_windows(ds, events=events)
     models = list(BASELINES)
     info = {"data": str(data), "data_id": data_id, "model": None, "windows": windows,

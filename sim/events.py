@@ -22,14 +22,17 @@ and the event is a ``cut_in`` when ``gap_m <= cut_in_gap_m``. Positions are ``x_
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
+import pyarrow.parquet as pq
 
-from sim.dataset import Dataset, conform, read_parquet
+from sim.dataset import Dataset, DatasetError, conform, read_parquet
 
 __all__ = ["EVENT_SCHEMA", "WINDOW_SCHEMA", "evaluation_windows", "find_lane_changes",
-           "read_events"]
+           "read_events", "write_events"]
 
 MAX_STEP_S = 0.15
 """Longest time step [s] between two samples that can show a crossing (1.5 x 0.1 s)."""
@@ -55,11 +58,31 @@ EVENT_SCHEMA = pa.schema([
 """Columns of the events table (``events.parquet``)."""
 
 
-def read_events(path) -> pa.Table:
+_DATA_ID_KEY = b"v2vsim.data_id"
+
+
+def write_events(events: pa.Table, path, data_id: str) -> None:
+    """Write the events table to ``path`` (``DIR/events.parquet``), stamped with the id of
+    the data they were found on (:func:`sim.windows.dataset_id` of ``DIR``), so that
+    :func:`read_events` can tell when the dataset has changed since."""
+    events = conform(events, EVENT_SCHEMA, "events")
+    pq.write_table(events.replace_schema_metadata({_DATA_ID_KEY: data_id.encode()}), path)
+
+
+def read_events(path, data_id: str | None = None) -> pa.Table:
     """The events table in ``events.parquet`` (written by ``v2v scenarios events``), in
     :data:`EVENT_SCHEMA`; a DatasetError names a file that is damaged, not Parquet or
-    without the event columns."""
-    return conform(read_parquet(path), EVENT_SCHEMA, f"{path}: events")
+    without the event columns, or (with ``data_id``, the dataset's id) one that
+    :func:`write_events` stamped with another dataset's id: the data were rewritten after
+    the events were found. A file without a stamp (made by hand) is taken as it is."""
+    table = read_parquet(path)
+    stamp = (table.schema.metadata or {}).get(_DATA_ID_KEY)
+    if data_id is not None and stamp is not None and stamp.decode() != data_id:
+        raise DatasetError(f"{path}: found on other data (data id {stamp.decode()[:12]}..., "
+                           f"the dataset's is now {data_id[:12]}...): the dataset was "
+                           f"rewritten since; run 'v2v scenarios events "
+                           f"{Path(path).parent}' again")
+    return conform(table, EVENT_SCHEMA, f"{path}: events")
 
 WINDOW_SCHEMA = pa.schema([
     pa.field("scenario_id", pa.string(), nullable=False),

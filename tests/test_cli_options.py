@@ -156,7 +156,10 @@ def test_seed_is_checked_the_same_everywhere(capsys, argv, seed):
     (["train", "--data", "d", "--out", "x", "--stride", "0"], "--stride", ">= 1"),
     (["train", "--data", "d", "--out", "x", "--split-seed", "-2"], "--split-seed",
      "in [0, 2**63 - 1]"),
-    (["evaluate", "--data", "d", "--out", "x", "--n-boot", "-1"], "--n-boot", ">= 0"),
+    (["evaluate", "--data", "d", "--out", "x", "--n-boot", "-1"], "--n-boot",
+     "in [0, 10000]"),
+    (["evaluate", "--data", "d", "--out", "x", "--n-boot", "100000000"], "--n-boot",
+     "in [0, 10000]"),
     (["sweep", "--workers", "0"], "--workers", ">= 1"),
     (["sweep", "--workers", "-1"], "--workers", ">= 1"),
     (["channel", "simulate", "--out", "x", "--vehicles", "1001"], "--vehicles",
@@ -168,10 +171,48 @@ def test_counts_name_their_option(capsys, argv, option, allowed):
            f"{argv[-1]!r}" in error(capsys, *argv)
 
 
-@pytest.mark.parametrize("seconds", ["0", "-1", "inf", "nan", "x"])
-def test_seconds_must_be_finite_and_positive(capsys, seconds):
-    assert f"argument --seconds: must be a finite number of seconds > 0, got {seconds!r}" \
-        in error(capsys, "channel", "simulate", "--out", "x", "--seconds", seconds)
+@pytest.mark.parametrize("seconds", ["0", "-1", "inf", "nan", "x", "86400.5", "1e12"])
+def test_seconds_must_be_positive_and_at_most_a_day(capsys, seconds):
+    assert f"argument --seconds: must be a number of seconds > 0 and at most 86400 (a day), " \
+           f"got {seconds!r}" in error(capsys, "channel", "simulate", "--out", "x",
+                                       "--seconds", seconds)
+
+
+def test_a_run_too_big_to_log_is_refused_before_any_work(capsys, tmp_path):
+    message = error(capsys, "channel", "simulate", "--vehicles", "1000", "--seconds", "11",
+                    "--out", tmp_path / "run")
+    assert message == ("error: --vehicles 1000 --seconds 11: 1.1e+08 link decisions "
+                       "(vehicles x (vehicles - 1) x 10 Hz x seconds) to log; at most 1e+08 "
+                       "(about 6 GB): fewer vehicles or a shorter run")
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("pcap, clash", [("run", "--out"),
+                                         ("run/receptions.parquet", "--out's receptions"),
+                                         ("run/summary.json", "--out's summary.json")])
+def test_a_pcap_where_the_run_writes_is_refused(capsys, tmp_path, pcap, clash):
+    message = error(capsys, "channel", "simulate", "--vehicles", "2", "--seconds", "1",
+                    "--out", tmp_path / "run", "--pcap", tmp_path / pcap)
+    assert message.startswith(f"error: --pcap {tmp_path / pcap}: is also the path of {clash}")
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_dataset_without_scenarios_is_not_a_run(capsys, tiny, tmp_path):
+    from sim.dataset import Dataset, read_dataset, write_dataset
+
+    ds = read_dataset(tiny)
+    write_dataset(Dataset(ds.trajectories.slice(0, 0), ds.scenarios.slice(0, 0), ds.meta),
+                  tmp_path / "empty")
+    assert error(capsys, "channel", "simulate", "--data", tmp_path / "empty", "--out",
+                 tmp_path / "run") == (f"error: --data {tmp_path / 'empty'}: the dataset has "
+                                       f"no scenarios to put on the air")
+
+
+def test_an_empty_source_name_is_refused(capsys):
+    for source in ("", "ngsim:US-101,", " , x"):
+        assert f"argument --source: must be source names separated by commas, with none " \
+               f"empty, got {source!r}" in error(capsys, "train", "--data", "d", "--out",
+                                                  "x", "--source", source)
 
 
 def test_dask_scheduler_address_is_checked():

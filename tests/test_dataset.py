@@ -216,3 +216,13 @@ def test_a_broken_parquet_file_is_refused_naming_it(tmp_path, name):
     with pytest.raises(DatasetError, match=re.escape(f"{path}: is a folder, not a Parquet "
                                                      f"file")):
         read_dataset(tmp_path)
+
+
+@pytest.mark.parametrize("name, value, allowed", [("origin_lat_deg", 95.0, "[-90, 90]"),
+                                                  ("origin_lon_deg", 400.0, "[-180, 180]"),
+                                                  ("origin_lon_deg", -180.5, "[-180, 180]")])
+def test_an_origin_off_the_earth_is_refused(name, value, allowed):
+    ds = _small()
+    with pytest.raises(DatasetError, match=rf"scenarios.{name}: {value!r} at scenario s1: "
+                                           rf"must be in \{allowed[:-1]}\] deg \(WGS-84\)"):
+        Dataset(ds.trajectories, _with(ds.scenarios, name, [value]))

@@ -80,6 +80,22 @@ def test_lane_change_windows(capsys, data, tmp_path):
     assert fewer["events"].endswith("events.parquet")
 
 
+def test_events_of_data_rewritten_since_are_refused(capsys, tmp_path):
+    folder = tmp_path / "d"
+    assert main(["scenarios", "generate", "--n", "8", "--seed", "1", "--out",
+                 str(folder)]) == 0
+    assert main(["scenarios", "events", str(folder)]) == 0
+    argv = ["evaluate", "--data", str(folder), "--windows", "lane_change", "--n-boot", "0"]
+    assert main(argv + ["--out", str(tmp_path / "a")]) == 0
+    assert main(["scenarios", "generate", "--n", "8", "--seed", "5", "--out",
+                 str(folder)]) == 0                      # other data, the old events left
+    capsys.readouterr()
+    code, _, err = run(capsys, *argv, "--out", str(tmp_path / "b"))
+    assert code == 2
+    assert err.startswith(f"error: {folder / 'events.parquet'}: found on other data")
+    assert err.rstrip().endswith(f"run 'v2v scenarios events {folder}' again")
+
+
 def test_bad_data_is_one_error_line(capsys, tmp_path):
     code, _, err = run(capsys, "evaluate", "--data", str(tmp_path / "nope"), "--out",
                        str(tmp_path / "o"))

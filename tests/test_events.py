@@ -14,7 +14,7 @@ import pytest
 import sim.events
 from sim.dataset import Dataset, DatasetError
 from sim.events import (EVENT_SCHEMA, WINDOW_SCHEMA, evaluation_windows, find_lane_changes,
-                        read_events)
+                        read_events, write_events)
 from sim.geodesy import ANN_ARBOR
 
 LANE_M = 3.7
@@ -100,6 +100,22 @@ def test_read_events_round_trip_and_broken_files(tmp_path):
     path.write_bytes(b"garbage")
     with pytest.raises(DatasetError, match=f"{path}: not a readable Parquet file"):
         read_events(path)
+
+
+def test_events_found_on_other_data_are_refused(tmp_path):
+    events = find_lane_changes(road_dataset({1: (100.0, 20.0, lane_change(2, 1), 101),
+                                             2: (85.0, 20.0, keep(1), 101)}))
+    path = tmp_path / "events.parquet"
+    write_events(events, path, "a" * 32)
+    assert read_events(path, "a" * 32).equals(events)
+    assert read_events(path).equals(events)                  # no id to check against
+    with pytest.raises(DatasetError, match=rf"{path}: found on other data \(data id "
+                                           rf"aaaaaaaaaaaa\.\.\., the dataset's is now "
+                                           rf"bbbbbbbbbbbb\.\.\.\): the dataset was rewritten "
+                                           rf"since; run 'v2v scenarios events {tmp_path}' again"):
+        read_events(path, "b" * 32)
+    pq.write_table(events, path)                             # by hand: no stamp, taken as is
+    assert read_events(path, "b" * 32).equals(events)
 
 
 def test_an_index_change_without_a_lateral_shift_is_not_a_lane_change():

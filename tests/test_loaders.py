@@ -530,3 +530,11 @@ def test_nyc_steering_counts_and_unknown_borough(tmp_path):
     path.write_text(json.dumps(event), encoding="utf-8")
     with pytest.raises(LoadError, match="eventLocationBin = 'NJ-XX-FWY': no borough code"):
         load_nyc(path)
+
+
+def test_a_byte_order_mark_is_not_part_of_the_text(tmp_path):
+    (tmp_path / "bom").mkdir()
+    path, bom = tmp_path / "e.json", tmp_path / "bom" / "e.json"
+    path.write_text(json.dumps(nyc_event()), encoding="utf-8")
+    bom.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    assert load_nyc(bom).trajectories.equals(load_nyc(path).trajectories)

@@ -266,3 +266,4 @@ def test_a_config_file_that_is_not_utf8_is_refused_naming_it(tmp_path):
     with pytest.raises(SweepConfigError,
                        match=rf"{path}: not TOML: not UTF-8 text \(byte 0xff at offset 12\)"):
         load_config(path)
+

@@ -67,10 +67,11 @@ def source_file(path: Path) -> Path:
 
 
 def read_text(path: Path) -> str:
-    """The whole of a UTF-8 text file (a LoadError if it cannot be read or is not UTF-8)."""
+    """The whole of a UTF-8 text file, without a byte-order mark (a LoadError if it cannot
+    be read or is not UTF-8)."""
     data = source_file(path).read_bytes()
     try:
-        return data.decode("utf-8")
+        return data.decode("utf-8").removeprefix("\ufeff")
     except UnicodeDecodeError as exc:
         raise LoadError(f"{path}: not UTF-8 text ({_position(data, exc.start)})") from None
 
