@@ -282,8 +282,12 @@ def encode_scenario(table: pa.Table, scenario: dict[str, Any], *, epoch_s: float
     if len(step) and (step.min() < 0 or
                       not np.allclose(step * DT_S, cols["t_s"], atol=1e-6)):
         bad = int(np.argmax((step < 0) | ~np.isclose(step * DT_S, cols["t_s"], atol=1e-6)))
+        logged = table.column("msg_cnt").is_valid()[bad].as_py()
         raise BroadcastError(f"scenario {sid}: t_s={float(cols['t_s'][bad])!r} is not on the "
-                             f"{DT_S} s grid from 0")
+                             f"{DT_S} s grid from 0" + (
+                                 "; it holds logged BSMs at the times they were recorded, "
+                                 "which cannot be sent again (v2v channel trace turns their "
+                                 "real losses into a drop model)" if logged else ""))
     vids, vrow = np.unique(cols["vehicle_id"].astype(np.int64), return_inverse=True)
     n_steps = int(step.max()) + 1 if len(step) else 0
     frame = LocalFrame(origin)

@@ -103,8 +103,14 @@ def test_bad_scenarios_are_refused_with_the_place_named(dataset):
     rows = _rows(dataset, scenario["scenario_id"])
     off = rows.set_column(rows.schema.get_field_index("t_s"), "t_s",
                           pa.array(rows.column("t_s").to_numpy() + 0.03))
-    with pytest.raises(BroadcastError, match=r"t_s=0\.03 is not on the 0\.1 s grid"):
+    with pytest.raises(BroadcastError, match=r"t_s=0\.03 is not on the 0\.1 s grid from 0$"):
         encode_scenario(off, scenario)
+    logged = off.set_column(off.schema.get_field_index("msg_cnt"), "msg_cnt",
+                            pa.array(np.arange(off.num_rows) % 128, pa.int16()))
+    with pytest.raises(BroadcastError, match=r"t_s=0\.03 is not on the 0\.1 s grid from 0; "
+                                             r"it holds logged BSMs at the times they were "
+                                             r"recorded, which cannot be sent again"):
+        encode_scenario(logged, scenario)
     yaw = rows.column("yaw_rate_dps").to_pylist()
     yaw[5] = None
     no_yaw = rows.set_column(rows.schema.get_field_index("yaw_rate_dps"), "yaw_rate_dps",
