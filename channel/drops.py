@@ -35,7 +35,10 @@ Spec grammar (:func:`parse_drop`)::
     gilbert-elliott:loss=L,burst=B        (or p=..,r=..[,h_good=..][,h_bad=..])
     distance[:name=value,...]             (see :class:`Distance`)
     trace:FILE   |   trace:file=FILE,missing=receive|lose|error
-    A+B[+C...]                            (lost if any part loses it)
+    A+B[+C...]                            (lost if any part loses it; every part
+                                           names a model: no empty side of '+'; a
+                                           trace FILE may hold a '+' not followed by
+                                           a model name)
 
 ``model.spec`` is the canonical text with every parameter spelled out; it parses back to an
 equal model. :data:`DROP_MODELS_VERSION` versions the behaviour behind the specs, for result
@@ -47,7 +50,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import math
-import re
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from functools import lru_cache, reduce
@@ -897,8 +899,6 @@ class _ComposeDropper(LinkDropper):
 
 
 _MODELS = ("none", "bernoulli", "gilbert-elliott", "distance", "trace")
-_SPLIT = re.compile(r"\+(?=\s*(?:none|bernoulli|gilbert-elliott|distance|trace)\s*(?::|\+|$))",
-                    re.IGNORECASE)
 
 _DISTANCE_KEYS = {"model": "path_loss", "exponent": "exponent", "ref_loss": "ref_loss_db",
                   "freq": "freq_hz", "tx_power": "tx_power_dbm",
@@ -925,12 +925,33 @@ def parse_drop(spec: str, *, base_dir: str | Path | None = None) -> DropModel:
         raise DropSpecError(f"drop spec must be a string, got {spec!r}")
     if not spec.strip():
         raise DropSpecError("drop spec is empty; known models: " + ", ".join(_MODELS))
-    parts = _SPLIT.split(spec.strip())
+    parts = _split_parts(spec.strip())
     if any(not part.strip() for part in parts):
         raise DropSpecError(f"empty drop model in {spec!r}: each side of '+' must name one "
                             f"of {', '.join(_MODELS)}")
     models = [_parse_one(part.strip(), base_dir) for part in parts]
     return reduce(Compose, models)
+
+
+def _model_name(part: str) -> str:
+    """The model name a spec part starts with (the text before its ':'), lower case."""
+    return part.partition(":")[0].strip().lower()
+
+
+def _split_parts(spec: str) -> list[str]:
+    """The parts of ``A+B[+C...]``: split on every '+', then glue back to a trace part the
+    pieces that do not start with a model name, so that a trace FILE may hold '+'
+    (``trace:run+1.csv+bernoulli:p=0.1`` is a trace of ``run+1.csv`` and a Bernoulli).
+    An empty piece (a leading, trailing or doubled '+') stays a part of its own, for the
+    caller to refuse."""
+    parts: list[str] = []
+    for piece in spec.split("+"):
+        if (parts and _model_name(parts[-1]) == "trace" and piece.strip()
+                and _model_name(piece) not in _MODELS):
+            parts[-1] += "+" + piece
+        else:
+            parts.append(piece)
+    return parts
 
 
 def _params(model: str, text: str, allowed: list[str]) -> dict[str, str]:

@@ -436,6 +436,14 @@ def test_trace_file_errors(tmp_path, text, message):
         parse_drop("trace:links.csv", base_dir=tmp_path)
 
 
+def test_a_trace_file_may_hold_a_plus(tmp_path):
+    write_trace(tmp_path, "sender,receiver,received\n0,1,0\n", name="run+1.csv")
+    model = parse_drop("trace:run+1.csv+bernoulli:p=0.1", base_dir=tmp_path)
+    assert model == Compose(Trace(str(tmp_path / "run+1.csv")), Bernoulli(0.1))
+    assert parse_drop(model.spec) == model
+    assert parse_drop("trace:run+1.csv", base_dir=tmp_path).path.endswith("run+1.csv")
+
+
 def test_trace_missing_file(tmp_path):
     with pytest.raises(DropSpecError, match=r"trace: cannot read .*nope\.csv"):
         parse_drop("trace:nope.csv", base_dir=tmp_path)
@@ -515,7 +523,11 @@ def test_from_loss_burst_parameters():
     ("none:p=1", "none: takes no parameters, got 'p=1'"),
     ("trace:", "trace: missing FILE (trace:FILE or trace:file=FILE,missing=...)"),
     ("bernoulli:p=0.1+bernoulli:p=2", "bernoulli: p must be in [0, 1], got 2"),
-])
+    ("bernoulli:p=0.1+rayleigh", "unknown drop model 'rayleigh' in 'rayleigh'; known: none, "
+                                 "bernoulli, gilbert-elliott, distance, trace"),
+] + [(spec, f"empty drop model in {spec!r}: each side of '+' must name one of none, "
+            f"bernoulli, gilbert-elliott, distance, trace")
+     for spec in ("+none", "none+", "none++none", "none+ +none", " + ", "bernoulli:p=0.1+")])
 def test_spec_errors_are_one_clear_line(spec, message):
     with pytest.raises(DropSpecError) as info:
         parse_drop(spec)
