@@ -49,10 +49,12 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import logging
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from functools import lru_cache, reduce
+from itertools import islice
 from pathlib import Path
 from typing import ClassVar
 
@@ -85,6 +87,9 @@ BLOCK = 256
 #: First spawn-key word of the drop streams when :meth:`DropModel.bind` is given an int seed
 #: ("drop" in ASCII), so they cannot collide with other streams a run derives from its seed.
 DROP_DOMAIN = 0x64726F70
+
+#: The project's log (the CLI shows its info lines with -v).
+_log = logging.getLogger("v2vsim.channel")
 
 #: Speed of light [m/s].
 _C = 299_792_458.0
@@ -135,6 +140,13 @@ class LinkDropper(ABC):
         Returns:
             bool array of shape (n_receivers,): True = lost.
         """
+
+    def prepare(self, vehicles: np.ndarray) -> None:
+        """Called once by the :class:`~channel.medium.Medium`, before the first
+        transmission, with the run's vehicle ids (int array, ascending, distinct): every
+        directed link between two of them is the run's. A model that cannot serve that run
+        refuses it here with a :class:`ChannelError`, before anything is simulated. The
+        default accepts any run."""
 
 
 def _seed_root(seed: int | np.random.SeedSequence) -> tuple[int | tuple, tuple[int, ...]]:
@@ -745,7 +757,11 @@ class Trace(DropModel):
     starting with ``#`` are ignored; a link may appear once. The k-th transmission on a link
     replays character k mod len: a sequence that runs out wraps around. Links absent from the
     file follow ``missing``: ``"receive"`` (default, nothing lost), ``"lose"`` (all lost) or
-    ``"error"`` (a :class:`ChannelError`). Deterministic: the seed is not used.
+    ``"error"`` (a :class:`ChannelError`): a trace of a real log (``v2v channel trace``)
+    holds only the links to its host, so some links missing is expected. A file with no
+    links is refused when read, and a run none of whose links is in the file is refused
+    before it starts (:meth:`LinkDropper.prepare`): its ids are not the run's, and nothing
+    would be replayed. Deterministic: the seed is not used.
 
     Spec ``trace:FILE`` or ``trace:file=FILE,missing=lose``; a relative FILE is read from
     ``base_dir``. ``digest`` is the SHA-256 of the file, for result metadata.
@@ -809,13 +825,18 @@ def _read_trace(name: str, text: str) -> dict[tuple[int, int], np.ndarray]:
         if (s, r) in links:
             raise DropSpecError(f"{where}: link {s}->{r} appears twice")
         links[(s, r)] = np.frombuffer(seq.encode(), dtype=np.uint8) == ord("0")
+    if not links:
+        raise DropSpecError(f"trace: {name}: no links (header only; expected one row "
+                            f"sender,receiver,received per link, e.g. 0,1,1101)")
     return links
 
 
 class _TraceDropper(LinkDropper):
     def __init__(self, model: Trace) -> None:
+        self._path = model.path
         self._missing = model.missing
         keys = sorted(model.links)
+        self._keys = keys
         seqs = [model.links[k] for k in keys]
         self._all = np.concatenate(seqs) if seqs else np.zeros(0, dtype=bool)
         lengths = np.array([s.size for s in seqs], dtype=np.int64)
@@ -830,6 +851,26 @@ class _TraceDropper(LinkDropper):
             idx.append(i)
         self._table = {s: (np.array(r, dtype=np.int64), np.array(i, dtype=np.int64))
                        for s, (r, i) in self._table.items()}
+
+    def prepare(self, vehicles):
+        """Refuse a run none of whose links is in the trace (its ids are not the run's, so
+        nothing would be replayed); log how many of the run's links it lacks, which follow
+        ``missing`` (a trace of a real log holds only the links to its host: partial
+        coverage is expected)."""
+        ids = set(np.asarray(vehicles).tolist())
+        n_run = len(ids) * (len(ids) - 1)
+        covered = sum(1 for s, r in self._keys if s != r and s in ids and r in ids)
+        if covered == 0 and n_run:
+            run = _first_links((s, r) for s in sorted(ids) for r in sorted(ids) if s != r)
+            raise ChannelError(
+                f"trace: {self._path} has none of the run's links: it has "
+                f"{len(self._keys)} link(s) ({_first_links(self._keys)}), the run has {n_run} "
+                f"({run}) between its vehicles; the trace's sender and receiver ids must be "
+                f"the run's vehicle ids")
+        if covered < n_run:
+            _log.info("trace %s covers %d of the run's %d links; the other %d follow "
+                      "missing=%s", self._path, covered, n_run, n_run - covered,
+                      self._missing)
 
     def lost(self, sender, receivers, positions_m=None):
         receivers = np.asarray(receivers)
@@ -851,6 +892,13 @@ class _TraceDropper(LinkDropper):
             raise ChannelError(f"trace: link {int(sender)}->{r} is not in the trace "
                                f"(missing=error)")
         return out
+
+
+def _first_links(links, few: int = 5) -> str:
+    """``"0->1, 0->2, ..."``: the first ``few`` of the (sender, receiver) pairs ``links``."""
+    shown = list(islice(links, few + 1))
+    text = ", ".join(f"{s}->{r}" for s, r in shown[:few])
+    return text + (", ..." if len(shown) > few else "")
 
 
 # --------------------------------------------------------------------------- compose
@@ -889,6 +937,10 @@ class Compose(DropModel):
 class _ComposeDropper(LinkDropper):
     def __init__(self, a: LinkDropper, b: LinkDropper) -> None:
         self._a, self._b = a, b
+
+    def prepare(self, vehicles):
+        self._a.prepare(vehicles)
+        self._b.prepare(vehicles)
 
     def lost(self, sender, receivers, positions_m=None):
         return self._a.lost(sender, receivers, positions_m) | \

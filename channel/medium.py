@@ -130,7 +130,9 @@ class Medium:
         positions_m)`` is called once per transmission with ``receivers`` the other
         vehicle ids (int64 array, ascending) and, when the dropper's model
         ``needs_positions``, ``positions_m`` of shape (max_id + 1, 2) [m, east/north]
-        indexed by vehicle id (rows of ids not on the channel are NaN).
+        indexed by vehicle id (rows of ids not on the channel are NaN). Its
+        ``prepare(vehicle_ids)``, when it has one, is called first: a model that cannot
+        serve these vehicles refuses them there (:meth:`LinkDropper.prepare`).
     latency : LatencyModel
     seed : int or SeedSequence
         The run seed; sender ``v``'s delays come from stream ``(STREAM_LATENCY, v)``.
@@ -152,6 +154,9 @@ class Medium:
         if needs_positions and position is None and positions is None:
             raise ChannelError("the drop model needs positions: give position(vehicle_id, t_s) "
                              "or positions(t_s)")
+        prepare = getattr(dropper, "prepare", None)  # LinkDropper.prepare; optional here
+        if prepare is not None:
+            prepare(ids)
         self.env, self.dropper, self.latency = env, dropper, latency
         self.vehicles = ids
         self.log = log if log is not None else LogBuilder(ids)

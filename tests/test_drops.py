@@ -429,6 +429,7 @@ def test_trace_replays_exactly_and_wraps(tmp_path):
     ("sender,receiver,received\n0,1,10x\n", "line 2: received must be a non-empty string"),
     ("sender,receiver,received\n0,1,1\n0,1,0\n", "line 3: link 0->1 appears twice"),
     ("sender,receiver,received\n0,-1,1\n", "vehicle ids must be >= 0"),
+    ("sender,receiver,received\n\n# none yet\n", r"links\.csv: no links \(header only"),
 ])
 def test_trace_file_errors(tmp_path, text, message):
     write_trace(tmp_path, text)
@@ -442,6 +443,32 @@ def test_a_trace_file_may_hold_a_plus(tmp_path):
     assert model == Compose(Trace(str(tmp_path / "run+1.csv")), Bernoulli(0.1))
     assert parse_drop(model.spec) == model
     assert parse_drop("trace:run+1.csv", base_dir=tmp_path).path.endswith("run+1.csv")
+
+
+def test_a_trace_with_none_of_the_runs_links_is_refused_before_the_run(tmp_path):
+    write_trace(tmp_path, "sender,receiver,received\n2,1,000\n7,7,0\n3,1,1\n4,1,1\n5,1,1\n"
+                          "6,1,1\n8,1,1\n")
+    model = parse_drop("trace:links.csv", base_dir=tmp_path)
+    for dropper in (model.bind(0), Compose(Bernoulli(0.1), model).bind(0)):
+        with pytest.raises(ChannelError) as info:
+            dropper.prepare(np.array([0, 1, 7]))   # 7->7 is no link of a run
+        assert str(info.value) == (
+            f"trace: {tmp_path / 'links.csv'} has none of the run's links: it has 7 link(s) "
+            f"(2->1, 3->1, 4->1, 5->1, 6->1, ...), the run has 6 (0->1, 0->7, 1->0, 1->7, "
+            f"7->0, ...) between its vehicles; the trace's sender and receiver ids must be "
+            f"the run's vehicle ids")
+
+
+def test_a_trace_covering_some_of_the_runs_links_is_kept_and_says_how_many(tmp_path, caplog):
+    write_trace(tmp_path, "sender,receiver,received\n2,1,0\n9,1,0\n")
+    dropper = parse_drop("trace:links.csv", base_dir=tmp_path).bind(0)
+    with caplog.at_level("INFO", logger="v2vsim.channel"):
+        dropper.prepare(np.array([0, 1, 2]))
+    assert [r.getMessage() for r in caplog.records] == [
+        f"trace {tmp_path / 'links.csv'} covers 1 of the run's 6 links; the other 5 follow "
+        f"missing=receive"]
+    assert dropper.lost(2, np.array([0, 1])).tolist() == [False, True]
+    Bernoulli(0.5).bind(0).prepare(np.array([0, 1]))   # other models accept any run
 
 
 def test_trace_missing_file(tmp_path):

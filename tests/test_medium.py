@@ -321,6 +321,22 @@ def test_medium_refuses_a_wrongly_shaped_loss_vector():
         simulate(3, 1.0, Bad(), encode=lambda b: b"")
 
 
+def test_medium_lets_the_dropper_refuse_the_run_before_it_starts():
+    class Refuses(Lossless):
+        def prepare(self, vehicles):
+            seen.append(vehicles.tolist())
+            raise ChannelError("not these vehicles")
+
+    seen = []
+    with pytest.raises(ChannelError, match="not these vehicles"):
+        Medium(simpy.Environment(), [3, 1], Refuses())
+    assert seen == [[1, 3]]
+    env = simpy.Environment()
+    with pytest.raises(ChannelError, match="not these vehicles"):
+        simulate(2, 1.0, Refuses(), env=env, encode=lambda b: b"")
+    assert env.now == 0   # nothing was simulated
+
+
 def test_medium_can_be_used_without_simulate():
     env = simpy.Environment()
     medium = Medium(env, [0, 1], Lossless(), seed=1)
@@ -332,6 +348,19 @@ def test_medium_can_be_used_without_simulate():
 
 
 # ----------------------------------------------------------------- the real drop models
+def test_a_trace_of_other_vehicles_is_refused_by_simulate(tmp_path):
+    drops = pytest.importorskip("channel.drops")
+    (tmp_path / "t.csv").write_text("sender,receiver,received\n2,1,0\n")
+    with pytest.raises(ChannelError, match=r"has none of the run's links: it has 1 link\(s\) "
+                                           r"\(2->1\), the run has 2 \(0->1, 1->0\)"):
+        simulate(2, 1.0, drops.parse_drop(f"trace:{tmp_path / 't.csv'}"),
+                 encode=lambda b: b"")
+    log = simulate(3, 1.0, drops.parse_drop(f"trace:{tmp_path / 't.csv'}"),
+                   encode=lambda b: b"")
+    assert log.lost[log.tx_sender == 2].sum() == 10   # 2->1 always lost, the rest received
+    assert log.lost.sum() == 10
+
+
 def test_with_the_bernoulli_drop_model_when_present():
     drops = pytest.importorskip("channel.drops")
     log = simulate(10, 20.0, drops.parse_drop("bernoulli:p=0.3"), seed=1,
