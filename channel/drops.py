@@ -35,7 +35,10 @@ Spec grammar (:func:`parse_drop`)::
     gilbert-elliott:loss=L,burst=B        (or p=..,r=..[,h_good=..][,h_bad=..])
     distance[:name=value,...]             (see :class:`Distance`)
     trace:FILE   |   trace:file=FILE,missing=receive|lose|error
-    A+B[+C...]                            (lost if any part loses it)
+    A+B[+C...]                            (lost if any part loses it; every part
+                                           names a model: no empty side of '+'; a
+                                           trace FILE may hold a '+' not followed by
+                                           a model name)
 
 ``model.spec`` is the canonical text with every parameter spelled out; it parses back to an
 equal model. :data:`DROP_MODELS_VERSION` versions the behaviour behind the specs, for result
@@ -46,11 +49,12 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import logging
 import math
-import re
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from functools import lru_cache, reduce
+from itertools import islice
 from pathlib import Path
 from typing import ClassVar
 
@@ -83,6 +87,9 @@ BLOCK = 256
 #: First spawn-key word of the drop streams when :meth:`DropModel.bind` is given an int seed
 #: ("drop" in ASCII), so they cannot collide with other streams a run derives from its seed.
 DROP_DOMAIN = 0x64726F70
+
+#: The project's log (the CLI shows its info lines with -v).
+_log = logging.getLogger("v2vsim.channel")
 
 #: Speed of light [m/s].
 _C = 299_792_458.0
@@ -133,6 +140,13 @@ class LinkDropper(ABC):
         Returns:
             bool array of shape (n_receivers,): True = lost.
         """
+
+    def prepare(self, vehicles: np.ndarray) -> None:
+        """Called once by the :class:`~channel.medium.Medium`, before the first
+        transmission, with the run's vehicle ids (int array, ascending, distinct): every
+        directed link between two of them is the run's. A model that cannot serve that run
+        refuses it here with a :class:`ChannelError`, before anything is simulated. The
+        default accepts any run."""
 
 
 def _seed_root(seed: int | np.random.SeedSequence) -> tuple[int | tuple, tuple[int, ...]]:
@@ -743,7 +757,11 @@ class Trace(DropModel):
     starting with ``#`` are ignored; a link may appear once. The k-th transmission on a link
     replays character k mod len: a sequence that runs out wraps around. Links absent from the
     file follow ``missing``: ``"receive"`` (default, nothing lost), ``"lose"`` (all lost) or
-    ``"error"`` (a :class:`ChannelError`). Deterministic: the seed is not used.
+    ``"error"`` (a :class:`ChannelError`): a trace of a real log (``v2v channel trace``)
+    holds only the links to its host, so some links missing is expected. A file with no
+    links is refused when read, and a run none of whose links is in the file is refused
+    before it starts (:meth:`LinkDropper.prepare`): its ids are not the run's, and nothing
+    would be replayed. Deterministic: the seed is not used.
 
     Spec ``trace:FILE`` or ``trace:file=FILE,missing=lose``; a relative FILE is read from
     ``base_dir``. ``digest`` is the SHA-256 of the file, for result metadata.
@@ -807,13 +825,18 @@ def _read_trace(name: str, text: str) -> dict[tuple[int, int], np.ndarray]:
         if (s, r) in links:
             raise DropSpecError(f"{where}: link {s}->{r} appears twice")
         links[(s, r)] = np.frombuffer(seq.encode(), dtype=np.uint8) == ord("0")
+    if not links:
+        raise DropSpecError(f"trace: {name}: no links (header only; expected one row "
+                            f"sender,receiver,received per link, e.g. 0,1,1101)")
     return links
 
 
 class _TraceDropper(LinkDropper):
     def __init__(self, model: Trace) -> None:
+        self._path = model.path
         self._missing = model.missing
         keys = sorted(model.links)
+        self._keys = keys
         seqs = [model.links[k] for k in keys]
         self._all = np.concatenate(seqs) if seqs else np.zeros(0, dtype=bool)
         lengths = np.array([s.size for s in seqs], dtype=np.int64)
@@ -828,6 +851,26 @@ class _TraceDropper(LinkDropper):
             idx.append(i)
         self._table = {s: (np.array(r, dtype=np.int64), np.array(i, dtype=np.int64))
                        for s, (r, i) in self._table.items()}
+
+    def prepare(self, vehicles):
+        """Refuse a run none of whose links is in the trace (its ids are not the run's, so
+        nothing would be replayed); log how many of the run's links it lacks, which follow
+        ``missing`` (a trace of a real log holds only the links to its host: partial
+        coverage is expected)."""
+        ids = set(np.asarray(vehicles).tolist())
+        n_run = len(ids) * (len(ids) - 1)
+        covered = sum(1 for s, r in self._keys if s != r and s in ids and r in ids)
+        if covered == 0 and n_run:
+            run = _first_links((s, r) for s in sorted(ids) for r in sorted(ids) if s != r)
+            raise ChannelError(
+                f"trace: {self._path} has none of the run's links: it has "
+                f"{len(self._keys)} link(s) ({_first_links(self._keys)}), the run has {n_run} "
+                f"({run}) between its vehicles; the trace's sender and receiver ids must be "
+                f"the run's vehicle ids")
+        if covered < n_run:
+            _log.info("trace %s covers %d of the run's %d links; the other %d follow "
+                      "missing=%s", self._path, covered, n_run, n_run - covered,
+                      self._missing)
 
     def lost(self, sender, receivers, positions_m=None):
         receivers = np.asarray(receivers)
@@ -849,6 +892,13 @@ class _TraceDropper(LinkDropper):
             raise ChannelError(f"trace: link {int(sender)}->{r} is not in the trace "
                                f"(missing=error)")
         return out
+
+
+def _first_links(links, few: int = 5) -> str:
+    """``"0->1, 0->2, ..."``: the first ``few`` of the (sender, receiver) pairs ``links``."""
+    shown = list(islice(links, few + 1))
+    text = ", ".join(f"{s}->{r}" for s, r in shown[:few])
+    return text + (", ..." if len(shown) > few else "")
 
 
 # --------------------------------------------------------------------------- compose
@@ -888,6 +938,10 @@ class _ComposeDropper(LinkDropper):
     def __init__(self, a: LinkDropper, b: LinkDropper) -> None:
         self._a, self._b = a, b
 
+    def prepare(self, vehicles):
+        self._a.prepare(vehicles)
+        self._b.prepare(vehicles)
+
     def lost(self, sender, receivers, positions_m=None):
         return self._a.lost(sender, receivers, positions_m) | \
             self._b.lost(sender, receivers, positions_m)
@@ -897,8 +951,6 @@ class _ComposeDropper(LinkDropper):
 
 
 _MODELS = ("none", "bernoulli", "gilbert-elliott", "distance", "trace")
-_SPLIT = re.compile(r"\+(?=\s*(?:none|bernoulli|gilbert-elliott|distance|trace)\s*(?::|\+|$))",
-                    re.IGNORECASE)
 
 _DISTANCE_KEYS = {"model": "path_loss", "exponent": "exponent", "ref_loss": "ref_loss_db",
                   "freq": "freq_hz", "tx_power": "tx_power_dbm",
@@ -925,12 +977,33 @@ def parse_drop(spec: str, *, base_dir: str | Path | None = None) -> DropModel:
         raise DropSpecError(f"drop spec must be a string, got {spec!r}")
     if not spec.strip():
         raise DropSpecError("drop spec is empty; known models: " + ", ".join(_MODELS))
-    parts = _SPLIT.split(spec.strip())
+    parts = _split_parts(spec.strip())
     if any(not part.strip() for part in parts):
         raise DropSpecError(f"empty drop model in {spec!r}: each side of '+' must name one "
                             f"of {', '.join(_MODELS)}")
     models = [_parse_one(part.strip(), base_dir) for part in parts]
     return reduce(Compose, models)
+
+
+def _model_name(part: str) -> str:
+    """The model name a spec part starts with (the text before its ':'), lower case."""
+    return part.partition(":")[0].strip().lower()
+
+
+def _split_parts(spec: str) -> list[str]:
+    """The parts of ``A+B[+C...]``: split on every '+', then glue back to a trace part the
+    pieces that do not start with a model name, so that a trace FILE may hold '+'
+    (``trace:run+1.csv+bernoulli:p=0.1`` is a trace of ``run+1.csv`` and a Bernoulli).
+    An empty piece (a leading, trailing or doubled '+') stays a part of its own, for the
+    caller to refuse."""
+    parts: list[str] = []
+    for piece in spec.split("+"):
+        if (parts and _model_name(parts[-1]) == "trace" and piece.strip()
+                and _model_name(piece) not in _MODELS):
+            parts[-1] += "+" + piece
+        else:
+            parts.append(piece)
+    return parts
 
 
 def _params(model: str, text: str, allowed: list[str]) -> dict[str, str]:
