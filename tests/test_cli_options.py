@@ -208,6 +208,18 @@ def test_a_dataset_without_scenarios_is_not_a_run(capsys, tiny, tmp_path):
                                        f"no scenarios to put on the air")
 
 
+def test_a_trace_that_cannot_drive_the_run_is_one_error_line(capsys, tmp_path):
+    empty, other = tmp_path / "empty.csv", tmp_path / "other.csv"
+    empty.write_text("sender,receiver,received\n")
+    other.write_text("sender,receiver,received\n2,1,0000\n")
+    argv = ("channel", "simulate", "--vehicles", "2", "--seconds", "1", "--out", tmp_path / "r")
+    assert error(capsys, *argv, "--drop", f"trace:{empty}").startswith(
+        f"error: trace: {empty}: no links (header only;")
+    assert error(capsys, *argv, "--drop", f"trace:{other}").startswith(
+        f"error: trace: {other} has none of the run's links: it has 1 link(s) (2->1), the run "
+        f"has 2 (0->1, 1->0)")
+
+
 def test_an_empty_source_name_is_refused(capsys):
     for source in ("", "ngsim:US-101,", " , x"):
         assert f"argument --source: must be source names separated by commas, with none " \
