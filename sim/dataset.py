@@ -186,13 +186,8 @@ def _check_values(ds: Dataset) -> None:
     _check_finite(sc, "scenarios", _floats(SCENARIO_SCHEMA))
     for name, low, high in (("origin_lat_deg", -90.0, 90.0), ("origin_lon_deg", -180.0, 180.0)):
         values = sc.column(name).to_numpy()
-        bad = (values < low) | (values > high)
-        if bad.any():
-            i = _first(bad)
-            raise DatasetError(f"scenarios.{name}: {float(values[i])!r} at scenario "
-                               f"{sc.column('scenario_id')[i].as_py()}"
-                               f"{_more(int(bad.sum()), 'other scenario')}: must be in "
-                               f"[{low:g}, {high:g}] deg (WGS-84)")
+        _refuse_scenario(sc, name, (values < low) | (values > high), values,
+                         f"must be in [{low:g}, {high:g}] deg (WGS-84)")
     _check_finite(tr, "trajectories", _floats(TRAJECTORY_SCHEMA, but="t_s"))  # t_s: below
     ids = sc.column("scenario_id").combine_chunks()
     if pc.count_distinct(ids).as_py() != len(ids):
@@ -316,9 +311,17 @@ def _check_finite(table: pa.Table, what: str, fields: list[pa.Field]) -> None:
                 if spec.nullable else "not a finite number; the column is required in every row")
         if what == "trajectories":
             _Rows(table).refuse(spec.name, bad, values, rule)
+        _refuse_scenario(table, spec.name, bad, values, rule)
+
+
+def _refuse_scenario(scenarios: pa.Table, name: str, bad: np.ndarray, values: np.ndarray,
+                     rule: str) -> None:
+    """Raise naming float column `name` of `scenarios` at the first row where `bad`, if any
+    (the scenarios' counterpart of :meth:`_Rows.refuse`)."""
+    if bad.any():
         i = _first(bad)
-        raise DatasetError(f"scenarios.{spec.name}: {float(values[i])!r} at scenario "
-                           f"{table.column('scenario_id')[i].as_py()}"
+        raise DatasetError(f"scenarios.{name}: {float(values[i])!r} at scenario "
+                           f"{scenarios.column('scenario_id')[i].as_py()}"
                            f"{_more(int(bad.sum()), 'other scenario')}: {rule}")
 
 
