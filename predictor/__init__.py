@@ -26,13 +26,13 @@ __all__ = [
     "ESTIMATORS", "Estimator", "Kalman", "Linear", "Received", "Reconstruction",
     "ZeroOrderHold", "parse_estimator", "reconstruct",
     "Normalizer", "Preprocessing", "deadband", "difference", "undifference",
-    "PaperPredictor", "PaperResidualPredictor", "GRUPredictor", "TrainConfig", "save_model",
-    "load_model",
+    "PaperPredictor", "PaperResidualPredictor", "GRUPredictor", "Progress", "TrainConfig",
+    "save_model", "load_model",
 ]
 
 # The learned predictors need torch (slow to import): loaded on first use.
 _LAZY = {"PaperPredictor": "paper", "PaperResidualPredictor": "paper",
-         "GRUPredictor": "sequence", "TrainConfig": "training",
+         "GRUPredictor": "sequence", "Progress": "training", "TrainConfig": "training",
          "save_model": "persistence", "load_model": "persistence"}
 
 

@@ -29,6 +29,7 @@ rollouts).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 import torch
@@ -37,7 +38,7 @@ from .errors import ConfigError, InputError
 from .networks import NAR, NARX, ElmanRNN, init_parameters
 from .preprocess import Normalizer, Preprocessing, deadband, difference
 from .signals import DT_S, HISTORY, HORIZON, INDEX
-from .training import TrainConfig, TrainResult, fit_module
+from .training import Progress, TrainConfig, TrainResult, fit_module
 from .windows import Windows, from_host_frame
 
 __all__ = ["PaperPredictor", "PaperResidualPredictor", "NAR_SIGNALS", "NARX_EXOG", "RNN_EXOG",
@@ -223,9 +224,11 @@ class PaperPredictor:
         return (np.isfinite(windows.history[..., :2]).all(axis=(1, 2))
                 & np.isfinite(windows.future).all(axis=(1, 2)))
 
-    def fit(self, train_windows: Windows, val_windows: Windows) -> PaperPredictor:
+    def fit(self, train_windows: Windows, val_windows: Windows, *,
+            progress: Callable[[Progress], None] | None = None) -> PaperPredictor:
         """Train every network one step ahead on ``train_windows`` (with future and
-        future_signals), early-stopping on ``val_windows``. Returns self."""
+        future_signals), early-stopping on ``val_windows``; ``progress`` is told of every
+        epoch of every network (:func:`predictor.training.fit_module`). Returns self."""
         self._validate()
         for label, w in (("train_windows", train_windows), ("val_windows", val_windows)):
             if not isinstance(w, Windows) or w.future is None or w.future_signals is None:
@@ -257,13 +260,13 @@ class PaperPredictor:
         for j, (name, net) in enumerate(zip(NAR_SIGNALS, self.nar_)):
             self.history_[f"nar_{name}"] = fit_module(
                 net, nar_loss, (tr[0][:, :, j], tr[2][:, j]), (va[0][:, :, j], va[2][:, j]),
-                generator=generator, config=config)
+                generator=generator, config=config, progress=progress, network=f"nar_{name}")
         narx_idx = [_COL[s] for s in NARX_EXOG]
         narx_loss = (lambda m, past, exog, target: torch.mean((m(past, exog) - target) ** 2))
         self.history_["narx"] = fit_module(
             self.narx_, narx_loss, (tr[0][:, :, _X], tr[1][:, :, narx_idx], tr[2][:, _X]),
             (va[0][:, :, _X], va[1][:, :, narx_idx], va[2][:, _X]),
-            generator=generator, config=config)
+            generator=generator, config=config, progress=progress, network="narx")
         # the Elman network: teacher-forced over the whole series, scored on the steps
         # after its DELAY-step memory (those it predicts in closed loop)
         rnn_loss = (lambda m, seq: torch.mean(
@@ -273,7 +276,8 @@ class PaperPredictor:
         rnn_config = config if config.batch_size <= 0 else dataclasses.replace(
             config, batch_size=max(1, config.batch_size // (HORIZON + 1)))
         self.history_["rnn"] = fit_module(self.rnn_, rnn_loss, (seq_train,), (seq_val,),
-                                          generator=generator, config=rnn_config)
+                                          generator=generator, config=rnn_config,
+                                          progress=progress, network="rnn")
         self._numpy = None
         return self
 

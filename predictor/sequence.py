@@ -15,6 +15,8 @@ deviation. ``mirror`` adds a left/right mirrored copy of every training window
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import torch
 
@@ -24,7 +26,7 @@ from .networks import GRUNet, init_parameters
 from .paper import _check_int, _load_prefixed
 from .preprocess import Normalizer
 from .signals import HISTORY, HORIZON, INDEX
-from .training import TrainConfig, TrainResult, fit_module
+from .training import Progress, TrainConfig, TrainResult, fit_module
 from .windows import Windows, from_host_frame
 
 __all__ = ["GRUPredictor", "OWN_FEATURES"]
@@ -181,9 +183,11 @@ class GRUPredictor:
                           posinf=0.0, neginf=0.0)
         return torch.from_numpy(np.clip(z, -5, 5).astype(np.float32))
 
-    def fit(self, train_windows: Windows, val_windows: Windows) -> GRUPredictor:
-        """Train on ``train_windows`` (with ``future``), early-stopping on ``val_windows``.
-        Returns self."""
+    def fit(self, train_windows: Windows, val_windows: Windows, *,
+            progress: Callable[[Progress], None] | None = None) -> GRUPredictor:
+        """Train on ``train_windows`` (with ``future``), early-stopping on ``val_windows``;
+        ``progress`` is told of every epoch of every network of the ensemble
+        (:func:`predictor.training.fit_module`). Returns self."""
         self._validate()
         for label, w in (("train_windows", train_windows), ("val_windows", val_windows)):
             if not isinstance(w, Windows) or w.future is None:
@@ -222,8 +226,10 @@ class GRUPredictor:
         for k in range(self.n_models):
             net = init_parameters(self._net(n_in), generator)
             net.generator = generator
-            self.history_["gru" if k == 0 else f"gru_{k}"] = fit_module(
-                net, loss, tr, va, generator=generator, config=self._train_config())
+            name = "gru" if k == 0 else f"gru_{k}"
+            self.history_[name] = fit_module(net, loss, tr, va, generator=generator,
+                                             config=self._train_config(), progress=progress,
+                                             network=name)
             net.generator = None
             self.nets_.append(net)
         return self

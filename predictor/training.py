@@ -16,7 +16,7 @@ from torch import nn
 
 from .errors import ConfigError
 
-__all__ = ["TrainConfig", "TrainResult", "fit_module"]
+__all__ = ["Progress", "TrainConfig", "TrainResult", "fit_module"]
 
 
 @dataclass(frozen=True)
@@ -67,15 +67,33 @@ class TrainResult:
     lr_drops: int = 0
 
 
+@dataclass(frozen=True)
+class Progress:
+    """One finished epoch of one network, for a progress display: the network's name in
+    its predictor's ``history_``, the epoch (1-based) and the most it may run, this
+    epoch's training and validation losses and the best validation epoch so far."""
+
+    network: str
+    epoch: int
+    max_epochs: int
+    train_loss: float
+    val_loss: float
+    best_epoch: int
+
+
 def fit_module(module: nn.Module, loss_fn: Callable[..., torch.Tensor],
                train: tuple[torch.Tensor, ...], val: tuple[torch.Tensor, ...], *,
-               generator: torch.Generator, config: TrainConfig = TrainConfig()) -> TrainResult:
+               generator: torch.Generator, config: TrainConfig = TrainConfig(),
+               progress: Callable[[Progress], None] | None = None,
+               network: str = "") -> TrainResult:
     """Train ``module`` in place on ``train`` (tensors sharing their first axis), stopping
     early on ``val``; the weights of the best validation epoch are restored.
 
     ``loss_fn(module, *batch) -> scalar tensor``. ``val`` may be empty tuples' worth of
     samples only if it has at least one sample; without validation data it stops at
-    ``max_epochs``.
+    ``max_epochs``. ``progress``, when given, is called with a :class:`Progress` (named
+    ``network``) after every epoch; it reads the losses only, so the weights do not
+    depend on it.
     """
     n = train[0].shape[0]
     if n == 0:
@@ -107,11 +125,14 @@ def fit_module(module: nn.Module, loss_fn: Callable[..., torch.Tensor],
             val_loss = train_loss
         if not math.isfinite(val_loss):
             break
-        if val_loss < best[0] * (1 - config.min_delta):
+        improved = val_loss < best[0] * (1 - config.min_delta)
+        if improved:
             best = (val_loss, epoch, train_loss)
             best_state = {k: v.detach().clone() for k, v in module.state_dict().items()}
             waited = 0
-        else:
+        if progress is not None:
+            progress(Progress(network, epoch, config.max_epochs, train_loss, val_loss, best[1]))
+        if not improved:
             waited += 1
             if waited >= config.patience:
                 if drops == config.lr_drops:

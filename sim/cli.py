@@ -699,6 +699,35 @@ def cmd_reconstruct(args) -> int:
 # v2v train
 # --------------------------------------------------------------------------------------
 
+class _EpochLine:
+    """The training progress on stderr, a line per network and epoch:
+    ``paper nar_speed: epoch 12/120, train loss 0.0123, val loss 0.0145 (best 10), 34 s``.
+    On a terminal each network's line is rewritten in place, so one line per network
+    stays; in a log every epoch is its own line."""
+
+    def __init__(self, model: str, stream=None) -> None:
+        self.model = model
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
+        self.network: str | None = None
+        self.started = time.perf_counter()
+
+    def __call__(self, p) -> None:
+        if self.tty and self.network not in (None, p.network):
+            self.stream.write("\n")
+        self.network = p.network
+        line = (f"{self.model} {p.network}: epoch {p.epoch}/{p.max_epochs}, train loss "
+                f"{p.train_loss:.4g}, val loss {p.val_loss:.4g} (best {p.best_epoch}), "
+                f"{time.perf_counter() - self.started:.0f} s")
+        self.stream.write(f"\r{line}   " if self.tty else line + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty and self.network is not None:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
 def cmd_train(args) -> int:
     from predictor.errors import PredictorError
     from sim.train import train
@@ -707,15 +736,19 @@ def cmd_train(args) -> int:
     if sensor is not None and args.histories != "received" and not args.drop_aware:
         raise CLIError("--sensor applies only with --histories received or --drop-aware "
                        "(the truth histories are the dataset's values)")
+    progress = None if args.quiet else _EpochLine(args.model)
     try:
         info = train(args.data, args.out, model=args.model, seed=args.seed,
                      split_seed=args.split_seed, stride_steps=args.stride,
                      histories=args.histories, drop_aware=args.drop_aware,
                      sensor=sensor,
                      sources=[s for arg in args.source or () for s in arg],
-                     **({"mirror": True} if args.mirror else {}))
+                     progress=progress, **({"mirror": True} if args.mirror else {}))
     except PredictorError as exc:
         raise CLIError(str(exc)) from None
+    finally:
+        if progress is not None:
+            progress.close()
     w = info["windows"]
     print(f"trained {info['model']} on {w['train']} window(s), early-stopped on {w['val']} "
           f"({w['test']} left for test) in {info['fit_s']:.1f} s")
@@ -766,6 +799,8 @@ def _add_train(commands, common) -> None:
     tr.add_argument("--source", action="append", metavar="SRC", type=_sources,
                     help="train only on scenarios whose source is SRC (e.g. ngsim:US-101); "
                          "repeat or comma-separate for several")
+    tr.add_argument("-q", "--quiet", action="store_true",
+                    help="no progress line (by default one per network and epoch on stderr)")
     tr.set_defaults(func=cmd_train, outputs=_outputs(("--out", FOLDER)))
 
 

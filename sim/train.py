@@ -19,6 +19,7 @@ from predictor.split import split_by_scenario
 from predictor import Windows
 
 from .dataset import Dataset, read_dataset
+from .threads import one_thread
 from .windows import DEFAULT_STRIDE_STEPS, build_windows, dataset_id, lane_change_windows
 
 __all__ = ["MODEL_NAMES", "make_model", "select_sources", "split_windows", "train"]
@@ -99,7 +100,8 @@ def split_windows(data, split_seed: int = 0, stride_steps: int = DEFAULT_STRIDE_
 
 def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0,
           stride_steps: int = DEFAULT_STRIDE_STEPS, histories: str = "truth",
-          drop_aware: bool = False, sensor=None, sources=None, **params) -> dict:
+          drop_aware: bool = False, sensor=None, sources=None, progress=None,
+          **params) -> dict:
     """Fit ``model`` on the train split of dataset folder ``data``, early-stop on val, save
     it to ``out`` (:func:`predictor.persistence.save_model`). ``histories``: as for
     :func:`split_windows`. ``drop_aware``: also on
@@ -111,7 +113,9 @@ def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0
     not depend on the others, so ``v2v evaluate`` on the whole folder still scores only
     test scenarios). A scenario whose BSMs cannot be put on the air (``histories``
     received, ``drop_aware``) is left out, logged once as a warning and listed in the
-    summary's ``skipped``. Returns a summary dict (model, windows per split, seconds,
+    summary's ``skipped``. ``progress``: called with a :class:`predictor.Progress` after
+    every epoch of every network. Training runs on one thread (:mod:`sim.threads`: as
+    fast as it gets for these networks, and the same weights). Returns a summary dict (model, windows per split, seconds,
     data_id, per-network training results, skipped scenarios)."""
     from predictor.persistence import save_model
 
@@ -133,7 +137,9 @@ def train(data, out, *, model: str = "paper", seed: int = 0, split_seed: int = 0
                          f"validation window ({len(windows)} windows in all); a dataset "
                          f"needs several scenarios")
     built = time.perf_counter()
-    predictor.fit(windows.subset(masks["train"]), windows.subset(masks["val"]))
+    with one_thread():
+        predictor.fit(windows.subset(masks["train"]), windows.subset(masks["val"]),
+                      progress=progress)
     fitted = time.perf_counter()
     data_id = dataset_id(data)
     save_model(predictor, out, data_id=data_id, split_seed=split_seed)

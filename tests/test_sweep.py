@@ -218,3 +218,24 @@ def test_quick_sweep_end_to_end(tmp_path, capsys):
                   predictor=predictor).mean()
         assert kalman <= held, (predictor, kalman, held)
     assert (tmp_path / "quick" / "report.html").stat().st_size > 50_000
+
+
+# ------------------------------------------------------------------------- training
+def test_models_trained_side_by_side_equal_those_trained_one_at_a_time(tmp_path, monkeypatch):
+    """The sweep trains its learned models in one process each when it has the cores;
+    the weights are bit for bit those of training them one after the other in the
+    sweep's own process (each on one thread)."""
+    import sim.sweep.prepare as P
+
+    weights = {}
+    for cores in (1, 2):
+        monkeypatch.setattr(P, "usable_cores", lambda: cores)
+        config = tiny(tmp_path, predictors=["paper", "gru", "kinematic"], max_epochs=2,
+                      cache=str(tmp_path / f"cache{cores}"))
+        lines = []
+        prepared = P.prepare(config, log=lines.append)
+        assert any("side by side" in line for line in lines) == (cores == 2), lines
+        weights[cores] = {name: (Path(folder) / "weights.pt").read_bytes()
+                          for name, folder in prepared.models.items()}
+    assert set(weights[1]) == {"paper", "gru"}
+    assert weights[1] == weights[2]

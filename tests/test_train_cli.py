@@ -32,10 +32,19 @@ def test_train_writes_a_model_that_reloads(dataset, tmp_path, capsys):
     out = tmp_path / "model"
     code = main(["train", "--data", str(dataset), "--out", str(out), "--model", "gru",
                  "--seed", "2", "--split-seed", "1", "--stride", "5", "--mirror"])
-    lines = capsys.readouterr().out.splitlines()
+    captured = capsys.readouterr()
+    lines = captured.out.splitlines()
     assert code == 0, lines
     assert lines[0].startswith("trained gru on ") and lines[-1] == f"wrote {out}"
     meta = json.loads((out / "model.json").read_text())
+    # a progress line per network and epoch on stderr (not a terminal here: one a line)
+    progress = [line for line in captured.err.splitlines() if ": epoch " in line]
+    networks = sorted({line.split(":")[0] for line in progress})
+    assert networks == ["gru gru", "gru gru_1", "gru gru_2"], progress
+    for name in networks:
+        epochs = [int(line.split("epoch ")[1].split("/")[0]) for line in progress
+                  if line.startswith(f"{name}: ")]
+        assert epochs == list(range(1, len(epochs) + 1)), (name, progress)
     assert meta["data_id"] == dataset_id(dataset) and meta["split_seed"] == 1
     assert meta["model"] == "gru" and meta["config"]["seed"] == 2
     assert meta["config"]["mirror"] is True

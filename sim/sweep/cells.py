@@ -90,16 +90,10 @@ def run_unit(ctx: Context, unit: Unit) -> tuple[pa.Table, dict[str, float]]:
     """The result rows of every cell of ``unit`` (:data:`RESULTS_SCHEMA`, sorted) and the
     seconds spent per stage (:data:`STAGES`). Runs on one core: torch and numpy's BLAS are
     held to one thread, so N workers use N cores (and results never depend on threads)."""
-    import torch
-    from threadpoolctl import threadpool_limits
+    from sim.threads import one_thread
 
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        with threadpool_limits(limits=1):
-            return _compute(ctx, unit)
-    finally:
-        torch.set_num_threads(threads)
+    with one_thread():
+        return _compute(ctx, unit)
 
 
 def _compute(ctx: Context, unit: Unit) -> tuple[pa.Table, dict[str, float]]:

@@ -21,6 +21,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from sim.threads import usable_cores
+
 from .config import LEARNED, SweepConfig
 
 __all__ = ["Prepared", "Context", "prepare", "context", "LEARNED", "BASELINE_CLASSES"]
@@ -172,40 +174,108 @@ def prepare(config: SweepConfig, *, log: Callable[[str], None] = print,
             f"data = {config.data!r}: none of its {int(test.sum())} test scenario(s) can be "
             f"put on the air, e.g. {skipped[0]['error']}")
     models, model_ids, seconds = {}, {}, {}
-    learned = [name for name in config.predictors if name in LEARNED]
-    if learned:
-        windows = {}
-        for name in learned:
-            key = hashlib.sha256(json.dumps({
-                "name": name, "data_id": data_id, "split_seed": config.split_seed,
-                "max_epochs": config.max_epochs,
-                "code": _code_hash(), "histories": "received", "sensor": config.sensor,
-                "version": MODEL_CACHE_VERSION}, sort_keys=True).encode()).hexdigest()[:16]
-            path = _cache(config) / "models" / f"{name}-{key}"
-            model_ids[name] = key
-            models[name] = str(path)
-            if path.is_dir():
-                try:
-                    from predictor.persistence import load_model
-                    load_model(path)
-                    left_out = json.loads((path / _SKIPPED).read_text(encoding="utf-8")) \
-                        if (path / _SKIPPED).is_file() else []
-                except Exception:  # a broken cache entry is retrained, never trusted
-                    shutil.rmtree(path, ignore_errors=True)
-                else:
-                    reported = skip("training")
-                    for sid, message in left_out:
-                        reported.append((sid, message))
-                    continue
+    todo = []
+    for name in (name for name in config.predictors if name in LEARNED):
+        key = hashlib.sha256(json.dumps({
+            "name": name, "data_id": data_id, "split_seed": config.split_seed,
+            "max_epochs": config.max_epochs,
+            "code": _code_hash(), "histories": "received", "sensor": config.sensor,
+            "version": MODEL_CACHE_VERSION}, sort_keys=True).encode()).hexdigest()[:16]
+        path = _cache(config) / "models" / f"{name}-{key}"
+        model_ids[name] = key
+        models[name] = str(path)
+        left_out = _cached(path)
+        if left_out is None:
+            todo.append((name, path))
+        else:
+            reported = skip("training")
+            for sid, message in left_out:
+                reported.append((sid, message))
+    if todo:
+        seconds = _train_all(todo, ds, config, data_id, skip, log)
+    return Prepared(config.to_dict(), str(folder), data_id, test_ids, models, model_ids,
+                    seconds, tuple(skipped))
+
+
+def _cached(path: Path) -> list | None:
+    """The scenarios left out of the training of the cached model folder ``path``, or
+    None when it has to be trained: absent, or broken (removed: never trusted)."""
+    if not path.is_dir():
+        return None
+    try:
+        from predictor.persistence import load_model
+        load_model(path)
+        return json.loads((path / _SKIPPED).read_text(encoding="utf-8")) \
+            if (path / _SKIPPED).is_file() else []
+    except Exception:  # a broken cache entry is retrained, never trusted
+        shutil.rmtree(path, ignore_errors=True)
+        return None
+
+
+def _train_all(todo: list[tuple[str, Path]], ds, config: SweepConfig, data_id: str,
+               skip: Callable[[str], list], log: Callable[[str], None]) -> dict[str, float]:
+    """Train the learned predictors ``todo`` (name, cache folder), side by side in one
+    process each where there are several and the cores for them, else one after the
+    other in this process; their training windows are made once per kind (as received,
+    or drop-aware) here. Each process trains on one thread (:mod:`sim.threads`), so the
+    weights are those of training them one at a time. Returns seconds per model."""
+    windows = {}
+    for name, _ in todo:
+        aware = name.endswith("-drop")
+        if aware not in windows:
             started = time.perf_counter()
-            aware = name.endswith("-drop")
-            if aware not in windows:
-                left_out = skip("training")
-                windows[aware] = (*_training_windows(ds, config, aware, left_out), left_out)
-            *fit, left_out = windows[aware]
-            _train(name.removesuffix("-drop"), *fit, config, path, data_id, left_out)
-            seconds[name] = round(time.perf_counter() - started, 1)
-            log(f"trained {name} in {seconds[name]:.0f} s: {path}")
+            left_out = skip("training")
+            windows[aware] = (*_training_windows(ds, config, aware, left_out), left_out)
+            log(f"made the {'drop-aware ' if aware else ''}training windows in "
+                f"{time.perf_counter() - started:.0f} s")
+    jobs = []
+    for name, path in todo:
+        w, split, left_out = windows[name.endswith("-drop")]
+        jobs.append((name, w.subset(split["train"]), w.subset(split["val"]), config,
+                     str(path), data_id, list(left_out)))
+    seconds: dict[str, float] = {}
+    processes = min(len(jobs), usable_cores())
+    if processes <= 1:
+        for job in jobs:
+            seconds[job[0]] = _train(*job)
+            log(f"trained {job[0]} in {seconds[job[0]]:.0f} s: {job[4]}")
+        return seconds
+    from concurrent.futures import as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    from .runner import SweepError
+
+    log(f"training {', '.join(job[0] for job in jobs)} side by side in {processes} processes")
+    with process_pool(processes) as pool:
+        futures = {pool.submit(_train, *job): job for job in jobs}
+        try:
+            for future in as_completed(futures):
+                job = futures[future]
+                seconds[job[0]] = future.result()
+                log(f"trained {job[0]} in {seconds[job[0]]:.0f} s: {job[4]}")
+        except BrokenProcessPool:
+            raise SweepError("a training process died; the models trained are kept: run "
+                             "the same command again to train the rest") from None
+    return {job[0]: seconds[job[0]] for job in jobs}
+
+
+#: What the sweep's worker processes import before they fork (the forkserver's preload):
+#: the cells' code and the trainers' (one list: the first pool started fixes it).
+_PRELOAD = ["sim.sweep.cells", "sim.reconstruct", "predictor.metrics", "predictor.paper",
+            "predictor.sequence", "sim.sweep.prepare"]
+
+
+def process_pool(workers: int):
+    """A process pool of ``workers`` started by a forkserver (no thread state of this
+    process is inherited), for the sweep's training and its units."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(_PRELOAD)
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+
+
     return Prepared(config.to_dict(), str(folder), data_id, test_ids, models, model_ids,
                     seconds, tuple(skipped))
 
@@ -249,26 +319,27 @@ def _training_windows(ds, config: SweepConfig, drop_aware: bool, errors: list):
                          sensor=config.sensor, sensor_seed=config.data_seed, errors=errors)
 
 
-def _train(name: str, windows, split, config: SweepConfig, path: Path, data_id: str,
-           left_out: list) -> None:
-    """Fit ``name`` and save it in the cache folder ``path`` (atomically), with the
-    scenarios ``left_out`` of its training listed beside it (:data:`_SKIPPED`)."""
+def _train(name: str, train, val, config: SweepConfig, path: str, data_id: str,
+           left_out: list) -> float:
+    """Fit the learned predictor ``name`` (``-drop`` variants: the same model, their
+    windows tell the difference) on ``train``, early-stopped on ``val``, on one thread,
+    and save it in the cache folder ``path`` (atomically), with the scenarios
+    ``left_out`` of its training listed beside it (:data:`_SKIPPED`). Returns the
+    seconds it took. Runs in a training process or in the sweep's own."""
     import dataclasses
 
-    import torch
-
     from predictor.persistence import save_model
+    from sim.threads import one_thread
     from sim.train import make_model
 
-    model = make_model(name, seed=0)
+    started = time.perf_counter()
+    path = Path(path)
+    model = make_model(name.removesuffix("-drop"), seed=0)
     own = model._train_config()
     if config.max_epochs is not None and config.max_epochs < own.max_epochs:
         model.train = dataclasses.replace(own, max_epochs=config.max_epochs)
-    threads = torch.get_num_threads()
-    try:
-        model.fit(windows.subset(split["train"]), windows.subset(split["val"]))
-    finally:
-        torch.set_num_threads(threads)
+    with one_thread():
+        model.fit(train, val)
     tmp = path.with_name(path.name + f".tmp{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     save_model(model, tmp, data_id=data_id, split_seed=config.split_seed)
@@ -278,6 +349,7 @@ def _train(name: str, windows, split, config: SweepConfig, path: Path, data_id: 
     path.parent.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(path, ignore_errors=True)
     os.replace(tmp, path)
+    return round(time.perf_counter() - started, 1)
 
 
 @dataclass(eq=False)

@@ -22,7 +22,7 @@ import pyarrow.parquet as pq
 
 from .cells import STAGES, Unit, run_unit, units
 from .config import SweepConfig, why_infeasible
-from .prepare import Prepared, context, prepare
+from .prepare import Prepared, context, prepare, process_pool
 from .store import Store
 
 __all__ = ["run_sweep", "SweepError"]
@@ -55,14 +55,11 @@ def _local(prepared: Prepared, todo: list[Unit], workers: int) -> Iterator[tuple
         for unit in todo:
             yield _work(prepared.to_json(), _astuple(unit))
         return
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import as_completed
     from concurrent.futures.process import BrokenProcessPool
 
-    ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(["sim.sweep.cells", "sim.reconstruct", "predictor.metrics"])
     text = prepared.to_json()
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    with process_pool(workers) as pool:
         futures = [pool.submit(_work, text, _astuple(u)) for u in todo]
         try:
             for future in as_completed(futures):
