@@ -378,7 +378,9 @@ def iter_frames(ds: Dataset, *, epoch_s: float = 0.0, scenario_ids=None,
     a scenario that cannot be sent is filed there and skipped (:func:`attempt`); otherwise
     its error is raised."""
     sensor = parse_sensor(sensor)
-    traj = ds.trajectories
+    # one contiguous table first: a take from a table of several chunks (as read from
+    # Parquet) costs about the whole table each time, 60x the take itself
+    traj = ds.trajectories.combine_chunks()
     rows_of = {row["scenario_id"]: row for row in ds.scenarios.to_pylist()}
     order = rows_of if scenario_ids is None else dict.fromkeys(scenario_ids)
     groups = _row_groups(traj.column("scenario_id"))

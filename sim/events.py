@@ -145,29 +145,47 @@ def evaluation_windows(ds: Dataset, events: pa.Table, *, before_s: float = 2.0,
                         ("horizon_s", horizon_s), ("history_s", history_s)):
         if not value >= 0:
             raise ValueError(f"{name} must be >= 0, got {value!r}")
-    tr = ds.trajectories.select(["scenario_id", "vehicle_id", "t_s"])
-    times: dict[tuple[str, int], np.ndarray] = {}
+    times = _track_times(ds)
+    none = np.empty(0)
     rows = []
     for event in events.select(["scenario_id", "vehicle_id", "t_cross_s"]).to_pylist():
-        key = (event["scenario_id"], event["vehicle_id"])
-        if key not in times:
-            mask = pc.and_(pc.equal(tr.column("scenario_id"), key[0]),
-                           pc.equal(tr.column("vehicle_id"), key[1]))
-            times[key] = np.sort(tr.filter(mask).column("t_s").to_numpy())
-        t = times[key]
+        t = times.get((event["scenario_id"], event["vehicle_id"]), none)
         t_cross = event["t_cross_s"]
         starts = t[(t >= t_cross - before_s - 1e-9) & (t <= t_cross + after_s + 1e-9)]
-        for t_pred in starts:
-            if _has(t, t_pred + horizon_s) and _has(t, t_pred - history_s):
-                rows.append({**event, "t_pred_s": float(t_pred),
-                             "offset_s": round(float(t_pred - t_cross), 6)})
+        keep = _has(t, starts + horizon_s) & _has(t, starts - history_s)
+        for t_pred in starts[keep].tolist():
+            rows.append({**event, "t_pred_s": t_pred,
+                         "offset_s": round(t_pred - t_cross, 6)})
     return pa.Table.from_pylist(rows, schema=WINDOW_SCHEMA)
 
 
-def _has(sorted_times: np.ndarray, when: float) -> bool:
-    k = int(np.searchsorted(sorted_times, when))
-    near = sorted_times[max(k - 1, 0):k + 1]
-    return bool(len(near)) and bool(np.min(np.abs(near - when)) <= SAME_TIME_S)
+def _track_times(ds: Dataset) -> dict[tuple[str, int], np.ndarray]:
+    """Each track's sample times [s], sorted, by (scenario id, vehicle id): one sort of
+    the whole table rather than a filter of it per event."""
+    tr = ds.trajectories
+    encoded = pc.dictionary_encode(tr.column("scenario_id")).combine_chunks()
+    names = encoded.dictionary.to_pylist()
+    code = encoded.indices.to_numpy()
+    vehicle = tr.column("vehicle_id").to_numpy()
+    t = tr.column("t_s").to_numpy()
+    order = np.lexsort((t, vehicle, code))
+    code, vehicle, t = code[order], vehicle[order], t[order]
+    starts = np.flatnonzero(np.r_[True, (code[1:] != code[:-1]) | (vehicle[1:] != vehicle[:-1])])
+    ends = np.r_[starts[1:], len(t)]
+    return {(names[code[a]], int(vehicle[a])): t[a:b] for a, b in zip(starts.tolist(),
+                                                                        ends.tolist())}
+
+
+def _has(sorted_times: np.ndarray, when: np.ndarray) -> np.ndarray:
+    """Whether ``sorted_times`` has a sample within SAME_TIME_S of each of ``when``: the
+    nearest sample is one of the two around its insertion point."""
+    if not len(sorted_times):
+        return np.zeros(len(when), bool)
+    k = np.searchsorted(sorted_times, when)
+    last = len(sorted_times) - 1
+    left = sorted_times[np.clip(k - 1, 0, last)]
+    right = sorted_times[np.clip(k, 0, last)]
+    return np.minimum(np.abs(left - when), np.abs(right - when)) <= SAME_TIME_S
 
 
 class _Tracks:
