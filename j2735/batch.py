@@ -533,16 +533,17 @@ def _si_counts(x: np.ndarray, errors: _Errors) -> np.ndarray:
             if rest.any():
                 _scalar_error(scale, x, r, int(np.argmax(rest)), errors)
     if not all_ok:
-        for r, i in zip(*np.nonzero(~ok)):
+        nan = np.isnan(x)  # unavailable: the field's own count, all at once
+        for r in np.flatnonzero(nan.any(axis=1)):
+            _, scale, _ = _SI_NUMERIC[r]
+            if scale.unavailable is None:  # only the first can be the error reported
+                _scalar_error(scale, x, r, int(np.argmax(nan[r])), errors, none=True)
+                n[r, nan[r]] = scale.vlo
+            else:
+                n[r, nan[r]] = scale.unavailable
+        for r, i in zip(*np.nonzero(~ok & ~nan)):  # near a tie or huge: Scale decides
             _, scale, _ = _SI_NUMERIC[r]
             v = float(x[r, i])
-            if v != v:  # NaN: unavailable
-                if scale.unavailable is None:
-                    _scalar_error(scale, x, r, i, errors, none=True)
-                    n[r, i] = scale.vlo
-                else:
-                    n[r, i] = scale.unavailable
-                continue
             try:
                 n[r, i] = scale.to_count(v)
             except J2735EncodeError as exc:

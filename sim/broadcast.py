@@ -291,10 +291,11 @@ def encode_scenario(table: pa.Table, scenario: dict[str, Any], *, epoch_s: float
     vids, vrow = np.unique(cols["vehicle_id"].astype(np.int64), return_inverse=True)
     n_steps = int(step.max()) + 1 if len(step) else 0
     frame = LocalFrame(origin)
-    frames, decoded = [], np.full((len(vids), n_steps, len(SIGNALS)), np.nan)
+    decoded = np.full((len(vids), n_steps, len(SIGNALS)), np.nan)
     marks = np.full((len(vids), n_steps), -1, np.int64)
     sigma = np.full((len(vids), n_steps), np.nan)
     truth = decoded if sensor is None else np.full_like(decoded, np.nan)
+    parts, slots, failure = [], [], None
     for i, vid in enumerate(vids.tolist()):
         rows = np.flatnonzero(vrow == i)
         k = step[rows]
@@ -310,26 +311,45 @@ def encode_scenario(table: pa.Table, scenario: dict[str, Any], *, epoch_s: float
                 si[name][missing] = 0.0
             elif missing.any():
                 j = int(np.argmax(missing))
-                raise BroadcastError(f"scenario {sid}, vehicle {vid}, t_s={k[j] * DT_S:.1f}: "
-                                     f"yaw_rate_dps is missing (J2735 has no unavailable "
-                                     f"yaw rate)")
+                failure = BroadcastError(f"scenario {sid}, vehicle {vid}, t_s="
+                                         f"{k[j] * DT_S:.1f}: yaw_rate_dps is missing (J2735 "
+                                         f"has no unavailable yaw rate)")
+        if failure is not None:  # reported after the vehicles before it are encoded
+            break
         si["heading_deg"] = np.mod(si["heading_deg"], 360.0)
         if sensor is not None:
             _measure(si, sensor, sensor_rng(sensor_seed, sid, vid), frame)
         mark = np.floor(1000.0 * (epoch_s + k * DT_S) + 1e-6).astype(np.int64) % 60000
-        si.update(msg_cnt=k & 127, sec_mark_ms=mark, temporary_id=np.uint32(vid),
-                  transmission="forwardGears")
-        try:
-            encoded = encode_part_i_batch(si)
-        except j2735.J2735Error as exc:
-            index = getattr(exc, "index", None)
-            where = f", t_s={k[index] * DT_S:.1f}" if index is not None else ""
-            raise BroadcastError(f"scenario {sid}, vehicle {vid}{where}: {exc}") from None
-        own: list[bytes | None] = [None] * n_steps
-        for kk, data in zip(k.tolist(), encoded):
-            own[kk] = data
-        frames.append(own)
-        _decode_into(encoded, k, decoded[i], marks[i], sigma[i], frame)
+        si.update(msg_cnt=k & 127, sec_mark_ms=mark,
+                  temporary_id=np.full(len(k), np.uint32(vid), dtype=np.uint32))
+        parts.append(si)
+        slots.append(k)
+    # every vehicle's frames in one call each way: the codec's cost is per call as much as
+    # per frame (a vehicle has some 200 frames), and its results are per frame
+    lengths = [len(k) for k in slots]
+    whose = np.repeat(np.arange(len(parts)), lengths)
+    k_all = np.concatenate(slots) if slots else np.zeros(0, np.int64)
+    columns = {name: np.concatenate([si[name] for si in parts]) for name in parts[0]} \
+        if parts else {}
+    try:
+        encoded = encode_part_i_batch({**columns, "transmission": "forwardGears"}) \
+            if parts else []
+    except j2735.J2735Error as exc:
+        index = getattr(exc, "index", None)
+        if index is None:
+            raise BroadcastError(f"scenario {sid}: {exc}") from None
+        i = int(whose[index])  # the vehicle's own frame index, as in a call of its own
+        own = index - sum(lengths[:i])
+        message = str(exc).replace(f"(at index {index})", f"(at index {own})")
+        raise BroadcastError(f"scenario {sid}, vehicle {int(vids[i])}, "
+                             f"t_s={k_all[index] * DT_S:.1f}: {message}") from None
+    if failure is not None:
+        raise failure
+    frames = [[None] * n_steps for _ in parts]
+    for i, kk, data in zip(whose.tolist(), k_all.tolist(), encoded):
+        frames[i][kk] = data
+    if encoded:
+        _decode_into(encoded, whose, k_all, decoded, marks, sigma, frame)
     truth_xy = np.full((len(vids), n_steps, 2), np.nan)
     truth_xy[vrow, step, 0], truth_xy[vrow, step, 1] = cols["x_m"], cols["y_m"]
     host, maneuver = scenario.get("host_id"), scenario.get("maneuver_id")
@@ -351,22 +371,23 @@ def _measure(si: dict[str, np.ndarray], sensor: SensorNoise, rng: np.random.Gene
     si["semi_major_m"] = si["semi_minor_m"] = np.full(len(east), sensor.accuracy_m)
 
 
-def _decode_into(encoded: list[bytes], k: np.ndarray, out: np.ndarray, marks: np.ndarray,
-                 sigma: np.ndarray, frame: LocalFrame) -> None:
-    """Decode ``encoded`` (slots ``k``) into ``out`` (n_steps, len(SIGNALS)), ``marks`` and
-    ``sigma`` (the stated semi-major accuracy [m]): :func:`j2735.decode`'s values, all
-    frames at once (:func:`j2735.batch.decode_part_i_columns`)."""
+def _decode_into(encoded: list[bytes], row: np.ndarray, k: np.ndarray, out: np.ndarray,
+                 marks: np.ndarray, sigma: np.ndarray, frame: LocalFrame) -> None:
+    """Decode ``encoded`` (vehicle rows ``row``, slots ``k``) into ``out`` (n_vehicles,
+    n_steps, len(SIGNALS)), ``marks`` and ``sigma`` (the stated semi-major accuracy [m]):
+    :func:`j2735.decode`'s values, all frames at once
+    (:func:`j2735.batch.decode_part_i_columns`)."""
     cols = decode_part_i_columns(encoded)
     # the BSM's elevation where it has one, else the origin's height (NGSIM has none): a
     # point 250 m off in height sits ~4 cm off in east/north 1 km from the origin
     height = np.where(np.isnan(cols["elevation_m"]), frame.origin.height_m, cols["elevation_m"])
     east, north, _ = frame.to_enu(cols["lat_deg"], cols["lon_deg"], height)
-    out[k, INDEX["x_m"]] = east
-    out[k, INDEX["y_m"]] = north
+    out[row, k, INDEX["x_m"]] = east
+    out[row, k, INDEX["y_m"]] = north
     for name, column in _DECODED:
-        out[k, INDEX[name]] = cols[column]
-    marks[k] = cols["sec_mark_ms"]
-    sigma[k] = cols["semi_major_m"]
+        out[row, k, INDEX[name]] = cols[column]
+    marks[row, k] = cols["sec_mark_ms"]
+    sigma[row, k] = cols["semi_major_m"]
 
 
 def iter_frames(ds: Dataset, *, epoch_s: float = 0.0, scenario_ids=None,
