@@ -20,21 +20,30 @@ comparison where they are needed and nothing elsewhere:
 * length determinants in their canonical form only (one octet below 128);
 * extension additions unknown to our schema in SEQUENCEs and ENUMERATEDs: refused with a
   clear error instead of silently dropped, so a decode never loses content.
+
+The modules are compiled from the parser's result, which :mod:`j2735.spec_cache` keeps on
+disk as plain data (the parse is most of a start); the compile and the hardening run on
+every start, so the specification is the same with or without the cache.
 """
 
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import asn1tools
+import asn1tools.parser
+import pyparsing
 from asn1tools.codecs import (DecodeError, EncodeError, ErrorWithLocation, OutOfDataError,
                               per, uper)
 
 from asn import module_paths
 
+from . import spec_cache
 from .errors import shown
 
-__all__ = ["Decoder", "specification", "type_node", "xer_specification"]
+__all__ = ["Decoder", "build_specification", "build_xer_specification", "parsed_modules",
+           "specification", "type_node", "xer_specification"]
 
 
 class Decoder(uper.Decoder):
@@ -420,13 +429,35 @@ def _children(node):
 
 
 @functools.lru_cache(maxsize=None)
-def specification() -> asn1tools.compiler.Specification:
-    """The compiled, hardened UPER specification of our ASN.1 modules (compiled once)."""
-    spec = asn1tools.compile_files([str(p) for p in module_paths()], "uper")
+def _modules_json() -> str:
+    # Keyed by what the parse depends on (the modules, asn1tools' parser, its versions)
+    # and by this file and the cache's own code: editing the hardening starts afresh too.
+    return spec_cache.modules_json(
+        module_paths(), depends_on=(Path(__file__), Path(spec_cache.__file__),
+                                    Path(asn1tools.parser.__file__)),
+        versions=(asn1tools.__version__, pyparsing.__version__),
+        parse=asn1tools.parse_files)
+
+
+def parsed_modules() -> dict:
+    """Our ASN.1 modules as ``asn1tools.parse_files`` gives them, from the on-disk cache
+    (:mod:`j2735.spec_cache`) when it holds them; a fresh dict on every call."""
+    return spec_cache.loads(_modules_json())
+
+
+def build_specification(parsed: dict) -> asn1tools.compiler.Specification:
+    """The hardened UPER specification compiled from `parsed` (which compiling changes)."""
+    spec = asn1tools.compile_dict(parsed, "uper")
     seen: set[int] = set()
     for name in spec.types:
         _harden(type_node(name, spec), seen)
     return spec
+
+
+@functools.lru_cache(maxsize=None)
+def specification() -> asn1tools.compiler.Specification:
+    """The compiled, hardened UPER specification of our ASN.1 modules (compiled once)."""
+    return build_specification(parsed_modules())
 
 
 def _open_types_as_octets(descriptor) -> None:
@@ -442,6 +473,12 @@ def _open_types_as_octets(descriptor) -> None:
             _open_types_as_octets(item)
 
 
+def build_xer_specification(parsed: dict) -> asn1tools.compiler.Specification:
+    """The XER specification compiled from `parsed` (see :func:`xer_specification`)."""
+    _open_types_as_octets(parsed)
+    return asn1tools.compile_dict(parsed, "xer")
+
+
 @functools.lru_cache(maxsize=None)
 def xer_specification() -> asn1tools.compiler.Specification:
     """The compiled XER specification (for XML output of the raw level).
@@ -450,9 +487,7 @@ def xer_specification() -> asn1tools.compiler.Specification:
     caller puts the XER of the type an open type holds in its place (regional content,
     which v2vsim carries as bytes, stays hex).
     """
-    parsed = asn1tools.parse_files([str(p) for p in module_paths()])
-    _open_types_as_octets(parsed)
-    return asn1tools.compile_dict(parsed, "xer")
+    return build_xer_specification(parsed_modules())
 
 
 def type_node(name: str, spec=None):

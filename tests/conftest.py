@@ -2,17 +2,35 @@
 
 The data is not part of the repository. ``V2V_SHARED`` names the folder when it lives
 elsewhere; tests that need it are skipped, with the path they looked at, when it is absent.
+
+The codec's on-disk cache (``j2735.spec_cache``) goes to a fresh folder per test session
+unless ``V2V_CACHE`` is set, so the tests neither write into the user's home nor depend on
+what a cache there holds.
 """
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
 
+if "V2V_CACHE" not in os.environ:
+    _SESSION_CACHE = tempfile.mkdtemp(prefix="v2vsim-test-cache-")
+    os.environ["V2V_CACHE"] = _SESSION_CACHE
+    atexit.register(shutil.rmtree, _SESSION_CACHE, True)
+
 #: Environment variable that overrides where the shared data folder is.
 SHARED_ENV = "V2V_SHARED"
+
+#: A real BSM (msgCnt 93, latitude 391874242, a Part II safety extension) as hex, for the
+#: tests that start the codec in a process of their own.
+SAMPLE_FRAME = ("0014505767567edddfa3e68037e116658105b0da9414000070f402b0fd630fa1007f8280000000"
+                "0000a5c01001844ee7040dbf2014904853d058fbf201e984d16505bcbee02ac0563130563bdb04"
+                "001aa1ed00")
 
 #: The repository root (the folder holding ``asn/``, ``j2735/`` and ``tests/``).
 REPO_ROOT = Path(__file__).resolve().parent.parent
