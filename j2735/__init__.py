@@ -4,18 +4,18 @@ Two levels: the raw value tree (standard field names, J2735 integer units; :func
 / :func:`encode_raw`) and frozen physical-unit dataclasses (SI, ``None`` for unavailable;
 :func:`decode` / :func:`encode`). Every failure is a :class:`J2735Error`. This package
 depends on nothing else of v2vsim, so codec users can take it alone.
+
+``import j2735`` loads only the errors and the identifiers; every other name is loaded on
+first use (PEP 562), so a program that imports the package but does not decode (``v2v
+--help``) pays neither for asn1tools and the compiled specification nor for numpy (the
+batch encoders).
 """
 
 from __future__ import annotations
 
-from .bsm import (AccelerationSet, BasicSafetyMessage, BrakeStatus, PathHistory, PathPoint,
-                  PathPrediction, PositionalAccuracy, VehicleSafety, from_raw, to_raw)
-from .bsm import from_jsonable as bsm_from_jsonable
-from .bsm import to_jsonable as bsm_to_jsonable
-from .batch import encode_part_i_batch, encode_raw_core_batch
-from .codec import decode_raw, encode_raw
+import typing
+
 from .errors import J2735DecodeError, J2735EncodeError, J2735Error
-from .jsonio import raw_from_jsonable, raw_to_jsonable, raw_to_xer
 from .message_ids import MESSAGE_TYPES, PART_II_TYPES
 
 __all__ = [
@@ -46,13 +46,49 @@ __all__ = [
     "raw_to_xer",
     "to_raw",
 ]
+if typing.TYPE_CHECKING:
+    from .bsm import BasicSafetyMessage
+
+#: Public name -> (submodule, name there) of everything loaded on first use.
+_LAZY = {
+    **{name: ("bsm", name) for name in (
+        "AccelerationSet", "BasicSafetyMessage", "BrakeStatus", "PathHistory", "PathPoint",
+        "PathPrediction", "PositionalAccuracy", "VehicleSafety", "from_raw", "to_raw")},
+    "bsm_from_jsonable": ("bsm", "from_jsonable"),
+    "bsm_to_jsonable": ("bsm", "to_jsonable"),
+    "decode_raw": ("codec", "decode_raw"),
+    "encode_raw": ("codec", "encode_raw"),
+    "raw_from_jsonable": ("jsonio", "raw_from_jsonable"),
+    "raw_to_jsonable": ("jsonio", "raw_to_jsonable"),
+    "raw_to_xer": ("jsonio", "raw_to_xer"),
+    "encode_part_i_batch": ("batch", "encode_part_i_batch"),
+    "encode_raw_core_batch": ("batch", "encode_raw_core_batch"),
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+        module, attribute = _LAZY[name]
+        value = getattr(importlib.import_module(f".{module}", __name__), attribute)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
 
 
 def decode(data: bytes) -> BasicSafetyMessage:
     """Decode a UPER BSM MessageFrame into physical units."""
+    from .bsm import from_raw
+    from .codec import decode_raw
     return from_raw(decode_raw(data))
 
 
 def encode(bsm: BasicSafetyMessage) -> bytes:
     """Encode a BSM given in physical units into a UPER MessageFrame."""
+    from .bsm import to_raw
+    from .codec import encode_raw
     return encode_raw(to_raw(bsm))

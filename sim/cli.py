@@ -30,18 +30,22 @@ class CLIError(Exception):
     """A usage problem the user can fix (bad path, missing input)."""
 
 
+#: (module, name) of the error types whose message is for the user, besides CLIError and
+#: j2735's.
+_USER_ERRORS = (("sim.dataset", "DatasetError"), ("sim.synthetic", "SyntheticConfigError"),
+                ("channel", "ChannelError"), ("predictor", "PredictorError"),
+                ("sim.broadcast", "BroadcastError"), ("sim.sweep", "SweepConfigError"),
+                ("sim.sweep", "SweepError"))
+
+
 def _user_errors() -> tuple[type[Exception], ...]:
-    """The error types whose message is for the user: one ``error:`` line, no traceback."""
-    from sim.dataset import DatasetError
-    from sim.synthetic import SyntheticConfigError
+    """The error types whose message is for the user: one ``error:`` line, no traceback.
 
-    from channel import ChannelError
-    from predictor import PredictorError
-    from sim.broadcast import BroadcastError
-    from sim.sweep import SweepConfigError, SweepError
-
-    return (CLIError, j2735.J2735Error, DatasetError, SyntheticConfigError, ChannelError,
-            PredictorError, BroadcastError, SweepConfigError, SweepError)
+    Only the modules already imported can have raised theirs, so the others are not
+    imported here: a usage error of ``v2v bsm decode`` does not load pyarrow or torch.
+    """
+    found = (getattr(sys.modules.get(module), name, None) for module, name in _USER_ERRORS)
+    return (CLIError, j2735.J2735Error, *(error for error in found if error is not None))
 
 
 def _sensor(args):
@@ -770,7 +774,7 @@ def _add_train(commands, common) -> None:
                     "split seed, so 'v2v evaluate' on DIR scores only the test split).")
     tr.add_argument("--data", required=True, metavar="DIR", help="dataset folder")
     tr.add_argument("--out", required=True, metavar="MODEL", help="model folder to write")
-    from sim.train import MODEL_NAMES
+    from sim.model_names import MODEL_NAMES
 
     tr.add_argument("--model", choices=MODEL_NAMES, default="paper",
                     help="paper: the paper's NAR/NARX/RNN (default); paper-residual: the same "

@@ -19,15 +19,13 @@ from predictor.split import split_by_scenario
 from predictor import Windows
 
 from .dataset import Dataset, read_dataset
+from .model_names import MODEL_NAMES
 from .threads import one_thread
 from .windows import DEFAULT_STRIDE_STEPS, build_windows, dataset_id, lane_change_windows
 
 __all__ = ["MODEL_NAMES", "make_model", "select_sources", "split_windows", "train"]
 
 log = logging.getLogger("v2vsim.train")
-
-MODEL_NAMES = ("paper", "paper-residual", "gru")
-"""What ``--model`` accepts."""
 
 
 def make_model(name: str, seed: int = 0, **params):

@@ -66,6 +66,15 @@ def test_train_offers_every_model():
     assert tuple(model.choices) == MODEL_NAMES
 
 
+def test_the_model_names_are_those_of_the_models():
+    """The command line's list (kept free of imports for a fast start) cannot drift from
+    the models themselves."""
+    from predictor.persistence import MODELS
+    from sim.model_names import MODEL_NAMES
+
+    assert MODEL_NAMES == tuple(MODELS)
+
+
 def test_train_errors_are_one_line(dataset, tmp_path, capsys):
     code = main(["train", "--data", str(tmp_path / "missing"), "--out", str(tmp_path / "m")])
     err = capsys.readouterr().err
