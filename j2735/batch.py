@@ -29,6 +29,9 @@ field in frame order.
 
 The ``*_array`` variants return an ``(n, 40)`` uint8 array instead of a list of ``bytes``;
 :func:`frames_from_array` turns such an array into the list.
+
+The way back, :func:`decode_part_i_columns` (in :mod:`j2735.bulk`), unpacks the Part I
+columns of any BSM frames, with or without Part II, from the same layout.
 """
 
 from __future__ import annotations
@@ -41,9 +44,9 @@ import numpy as np
 from . import units as U
 from .bsm import (ANTI_LOCK_BRAKE_STATES, AUXILIARY_BRAKE_STATES, BRAKE_BOOST_STATES,
                   STABILITY_CONTROL_STATES, TRACTION_CONTROL_STATES, TRANSMISSION_STATES,
-                  WHEEL_BRAKE_BITS, _wheel_brakes_from_raw, from_raw, to_raw)
-from .codec import decode_raw, encode_raw
-from .errors import J2735DecodeError, J2735EncodeError
+                  WHEEL_BRAKE_BITS, to_raw)
+from .codec import encode_raw
+from .errors import J2735EncodeError
 from .message_ids import BSM_MESSAGE_ID
 
 __all__ = [
@@ -725,83 +728,10 @@ def encode_part_i(bsm) -> bytes:
 
 
 # ============================================================================ decoding
-_PADDING_BITS = 8 * FRAME_BYTES - (LAYOUT[-1][1] + LAYOUT[-1][2])
-_WHEEL_NAMES = tuple(_wheel_brakes_from_raw((bytes([v << 3]), 5)) for v in range(32))
-for _, _s, _ in _SI_NUMERIC:  # counts and SI values below are exact in float64
-    assert abs(_s._add) + max(abs(_s.lo), abs(_s.hi)) * _s._num < 2 ** 53 and _s._den < 2 ** 53
-del _s
-
-
-def _fields(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The ``(25, n)`` int64 counts of ``(n, 40)`` frames and which frames have exactly
-    the fixed Part-I-only layout: the header, no Part II / regional / extension, zero
-    padding, every count within its field's range."""
-    n = frames.shape[0]
-    big = np.zeros((n, 48), dtype=np.uint8)  # room to read any field as one 64-bit word
-    big[:, :FRAME_BYTES] = frames
-    counts = np.empty((_NF, n), dtype=np.int64)
-    for row, (_, offset, bits) in enumerate(LAYOUT):
-        start = offset // 8
-        word = big[:, start:start + 8].copy().view(">u8")[:, 0]
-        shift = np.uint64(64 - (offset - 8 * start) - bits)
-        counts[row] = ((word >> shift) & np.uint64((1 << bits) - 1)).astype(np.int64)
-    head = big[:, :4].copy().view(">u4")[:, 0] >> np.uint32(32 - _HEADER_BITS
-                                                          - _BSM_PREAMBLE_BITS)
-    tail = frames[:, -1] & np.uint8((1 << _PADDING_BITS) - 1)
-    counts += _LO[:, None]
-    ok = (head == (_HEADER << _BSM_PREAMBLE_BITS)) & (tail == 0) & \
-        (counts <= _HI[:, None]).all(axis=0)
-    return counts, ok
-
-
-def decode_part_i_columns(frames: Sequence[bytes]) -> dict[str, Any]:
-    """The SI columns of :func:`part_i_columns` for ``[j2735.decode(f) for f in frames]``,
-    equal value for value (NaN for ``None``), the fixed-layout frames unpacked all at once.
-
-    A frame of another layout (Part II, regional content, another length) goes through
-    :func:`j2735.decode` itself, so a frame it refuses raises its
-    :class:`~j2735.errors.J2735DecodeError` here too, with ``(at index i)`` added.
-    """
-    frames = list(frames)
-    n = len(frames)
-    fixed = np.array([len(f) == FRAME_BYTES for f in frames], dtype=bool)
-    buf = np.zeros((n, FRAME_BYTES), dtype=np.uint8)
-    if fixed.any():
-        buf[fixed] = np.frombuffer(b"".join(f for f, k in zip(frames, fixed) if k),
-                                   dtype=np.uint8).reshape(-1, FRAME_BYTES)
-    counts, ok = _fields(buf)
-    ok &= fixed
-    counts[:, ~ok] = _LO[:, None]  # in range; these frames are decoded one by one below
-    out: dict[str, Any] = {}
-    for name, scale, raw in _SI_NUMERIC:
-        c = counts[_POS[raw]]
-        if scale.integer:
-            x = ((scale._add + c * scale._num) // scale._den).astype(np.float64)
-        else:
-            x = (scale._add + c * scale._num).astype(np.float64) / float(scale._den)
-        if scale.unavailable is not None:
-            x[c == scale.unavailable] = np.nan
-        out[name] = x
-    out["msg_cnt"] = counts[_POS["msgCnt"]].copy()
-    ids = counts[_POS["id"]].astype(">u4").view(np.uint8).reshape(n, 4)
-    out["temporary_id"] = [row.tobytes() for row in ids]
-    for name, names, raw in _SI_ENUMS:
-        table = [None if v == "unavailable" else v for v in names]
-        out[name] = [table[i] for i in counts[_POS[raw]].tolist()]
-    out["wheel_brakes"] = [_WHEEL_NAMES[i] for i in counts[_POS["brakes.wheelBrakes"]].tolist()]
-    slow = np.flatnonzero(~ok)
-    if len(slow):
-        rows = []
-        for i in slow.tolist():
-            try:
-                rows.append(from_raw(decode_raw(frames[i])))
-            except J2735DecodeError as exc:
-                raise type(exc)(f"{exc} (at index {i})", field=exc.field,
-                                bit_offset=exc.bit_offset) from None
-        for name, values in part_i_columns(rows).items():
-            if isinstance(out[name], list):
-                for i, v in zip(slow.tolist(), values):
-                    out[name][i] = v
-            else:
-                out[name][slow] = values
-    return {name: out[name] for name in SI_COLUMNS}
+def __getattr__(name: str) -> Any:
+    """``decode_part_i_columns`` lives in :mod:`j2735.bulk`, which builds on the tables
+    above; looked up on first use, so either module may be imported first."""
+    if name == "decode_part_i_columns":
+        from .bulk import decode_part_i_columns
+        return decode_part_i_columns
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

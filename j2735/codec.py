@@ -99,6 +99,13 @@ def decode_raw(data: bytes | bytearray | memoryview) -> RawFrame:
     Raises:
         J2735DecodeError: the bytes are not exactly one valid BSM MessageFrame.
     """
+    return decode_frame(data, part_ii=True)
+
+
+def decode_frame(data: bytes | bytearray | memoryview, *, part_ii: bool) -> RawFrame:
+    """:func:`decode_raw`, or with ``part_ii=False`` everything it checks except the
+    content of each ``partII-Value`` open type, which stays its bytes (its id, length and
+    place are checked). For :mod:`j2735.bulk`, which decodes Part I only by default."""
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise J2735DecodeError(f"expected bytes, got {type(data).__name__}")
     data = bytes(data)
@@ -120,6 +127,8 @@ def decode_raw(data: bytes | bytearray | memoryview) -> RawFrame:
                 f"value.partII[{index}].partII-Id: {part_id} is not a Part II id J2735 "
                 f"defines ({', '.join(f'{k} {v}' for k, v in PART_II_TYPES.items())})",
                 field=f"value.partII[{index}].partII-Id", bit_offset=starts[index])
+        if not part_ii:
+            continue
         part["partII-Value"], _ = _decode_exact(node, part["partII-Value"],
                                                 f"{field}({node.name})", starts[index])
     frame["value"] = bsm
