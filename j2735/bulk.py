@@ -33,7 +33,7 @@ to its coreData values.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -45,7 +45,7 @@ from .codec import decode_frame
 from .errors import J2735DecodeError, J2735Error
 from .message_ids import BSM_MESSAGE_ID, PART_II_TYPES
 
-__all__ = ["ERROR_MODES", "decode_part_i_columns"]
+__all__ = ["ERROR_MODES", "decode_part_i_columns", "decode_part_i_packed"]
 
 ERROR_MODES = ("raise", "column")
 """``errors`` of :func:`decode_part_i_columns`: raise on the first refused frame, or give
@@ -202,18 +202,20 @@ def _framing(buf: np.ndarray, start: np.ndarray, length: np.ndarray,
 
 
 # ================================================================================ decoding
-def _decode(frames: Sequence[Any], part_ii: bool, first_only: bool):
-    """``(counts, refusals, messages)``: the coreData counts, ``{index: J2735DecodeError}``
-    of the refused frames (only the first with ``first_only``), and with ``part_ii`` the
+def _decode(flat: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+            frame: Callable[[int], Any], part_ii: bool, first_only: bool):
+    """``(counts, refusals, messages)`` of the frames :func:`_flat` laid out (``frame(i)``
+    gives frame ``i`` itself): the coreData counts, ``{index: J2735DecodeError}`` of the
+    refused frames (only the first with ``first_only``), and with ``part_ii`` the
     :func:`j2735.decode` result of each frame (``None`` where refused)."""
-    buf, start, length, typed = _flat(frames)
-    counts, ok = _framing(buf, start, length, typed)
+    counts, ok = _framing(*flat)
+    n = len(ok)
     refusals: dict[int, J2735DecodeError] = {}
-    messages: list[Any] | None = [None] * len(frames) if part_ii else None
-    todo = range(len(frames)) if part_ii else np.flatnonzero(~ok).tolist()
+    messages: list[Any] | None = [None] * n if part_ii else None
+    todo = range(n) if part_ii else np.flatnonzero(~ok).tolist()
     for i in todo:
         try:
-            tree = decode_frame(frames[i], part_ii=part_ii)
+            tree = decode_frame(frame(i), part_ii=part_ii)
             if messages is not None:
                 messages[i] = from_raw(tree)
         except J2735DecodeError as exc:
@@ -262,12 +264,35 @@ def decode_part_i_columns(frames: Sequence[bytes], *, part_ii: bool = False,
         J2735DecodeError: with ``errors="raise"``, for the first refused frame: the codec's
             message (field path and bit offset) followed by ``(at index i)``.
     """
+    frames = frames if isinstance(frames, (list, tuple)) else list(frames)
+    return _columns(_flat(frames), frames.__getitem__, part_ii, errors, names)
+
+
+def decode_part_i_packed(data: bytes | np.ndarray, start: np.ndarray, length: np.ndarray,
+                         **options: Any) -> dict[str, Any]:
+    """:func:`decode_part_i_columns` of the frames ``data[start[i]:start[i] + length[i]]``
+    (``start``, ``length``: ``(n,)`` integers), without a ``bytes`` object per frame: for
+    a log read straight into one buffer. The same options, results and errors."""
+    data = np.frombuffer(data, dtype=np.uint8) if not isinstance(data, np.ndarray) else data
+    start = np.asarray(start, dtype=np.int64)
+    length = np.asarray(length, dtype=np.int64)
+    if start.shape != length.shape or start.ndim != 1 or len(start) and (
+            start.min() < 0 or length.min() < 0 or (start + length).max() > len(data)):
+        raise J2735Error(f"start and length must be (n,) offsets into the {len(data)} bytes "
+                         f"given")
+    buf = np.concatenate([data.astype(np.uint8, copy=False), np.zeros(_PAD, np.uint8)])
+    flat = (buf, start, length, np.ones(len(start), dtype=bool))
+    return _columns(flat, lambda i: buf[start[i]:start[i] + length[i]].tobytes(), **options)
+
+
+def _columns(flat, frame: Callable[[int], Any], part_ii: bool = False, errors: str = "raise",
+             names: bool = True) -> dict[str, Any]:
+    """The result of :func:`decode_part_i_columns` for frames laid out by :func:`_flat`."""
     if errors not in ERROR_MODES:
         raise J2735Error(f"The 'errors' parameter of decode_part_i_columns must be one of "
                          f"{', '.join(map(repr, ERROR_MODES))}. Got {errors!r} instead.")
-    frames = frames if isinstance(frames, (list, tuple)) else list(frames)
-    n = len(frames)
-    counts, refusals, messages = _decode(frames, part_ii, errors == "raise")
+    n = len(flat[1])
+    counts, refusals, messages = _decode(flat, frame, part_ii, errors == "raise")
     if errors == "raise" and refusals:
         (i, exc), = refusals.items()
         raise type(exc)(f"{exc} (at index {i})", field=exc.field,

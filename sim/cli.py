@@ -387,7 +387,32 @@ def _encoder(fmt: str) -> Callable[[str], str]:
 
 
 def cmd_bsm_decode(args) -> int:
-    return _run_records(_records(args), _decoder(args.format), sys.stdout)
+    if args.out is None:
+        if args.part_ii:
+            raise CLIError("--part-ii applies to --out (the JSON output always decodes "
+                           "Part II)")
+        return _run_records(_records(args), _decoder(args.format or "si"), sys.stdout)
+    if args.format not in (None, "si"):
+        raise CLIError(f"--format {args.format} cannot be written with --out: the table "
+                       f"holds Part I in physical units; leave --format out")
+    from sim.bsm_table import refusals, write_part_i_table
+
+    if args.file is None or args.items:
+        records = _records(args)  # arguments (with --file too: refused there)
+    else:  # the file's bytes, its lines of plain hex read all at once
+        stream = _open_input(args.file)
+        try:
+            records = stream.buffer.read()
+        finally:
+            if stream is not sys.stdin:
+                stream.close()
+    _make_parent(args.out)
+    table = write_part_i_table(records, args.out, parse=_parse_hex, part_ii=args.part_ii)
+    refused, line, error = refusals(table)
+    print(f"wrote {table.num_rows} frame(s) to {args.out}" + (
+        f"; {refused} refused (see its error column), the first on line {line}: {error}"
+        if refused else ""))
+    return EXIT_RECORD_FAILED if refused else EXIT_OK
 
 
 def cmd_bsm_encode(args) -> int:
@@ -880,10 +905,16 @@ def build_parser() -> argparse.ArgumentParser:
                     "...} and the command goes on; the exit status is 1 if any failed.")
     decode.add_argument("items", nargs="*", metavar="HEX", help="frames as hex")
     decode.add_argument("--file", metavar="PATH", help="read hex frames, one a line (- stdin)")
-    decode.add_argument("--format", choices=("si", "raw", "xer"), default="si",
+    decode.add_argument("--format", choices=("si", "raw", "xer"),
                         help="si: physical units (default); raw: J2735 integers and "
                              "standard field names; xer: XML of the raw level")
-    decode.set_defaults(func=cmd_bsm_decode)
+    decode.add_argument("--out", metavar="T.parquet",
+                        help="write a table instead: one row per frame, its Part I in SI "
+                             "and an error column (the frames decoded all at once)")
+    decode.add_argument("--part-ii", action="store_true",
+                        help="with --out: check Part II content too (the full codec, "
+                             "slower); its framing is always checked")
+    decode.set_defaults(func=cmd_bsm_decode, outputs=_outputs(("--out", FILE)))
 
     encode = bsm_commands.add_parser(
         "encode", parents=[common], help="JSON -> UPER hex, one line per record",

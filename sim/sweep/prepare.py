@@ -111,7 +111,7 @@ _MODEL_CODE = ("predictor/signals.py", "predictor/windows.py", "predictor/prepro
 #: And what their training histories go through besides: the histories are what the host
 #: receives (the codec, the sensors; for the drop-aware ones the channel and estimators).
 _DROP_CODE = ("sim/drop_aware.py", "sim/broadcast.py", "sim/reconstruct.py",
-              "j2735/batch.py", "j2735/units.py",
+              "j2735/batch.py", "j2735/bulk.py", "j2735/units.py",
               "predictor/estimators.py", "predictor/estimator.py", "predictor/reception.py",
               "predictor/kalman.py", "predictor/kalman_kernel.py", "predictor/ctra.py",
               "channel/drops.py", "channel/radio.py", "channel/medium.py", "sim/sensors.py")
