@@ -8,10 +8,11 @@
 * (c) ``v2v bsm decode --file F --out T.parquet`` end to end (a subprocess, wall time) on
   a 1 M-line hex file of the frames of (b).
 
-Bare asn1tools is what ``bench/codec.py`` calls so: the compiled UPER modules without our
-hardening, ``MessageFrame``, then the ``BasicSafetyMessage`` open type, then each Part II
-element (its content too, as any asn1tools user must decode it to read Part I); it is
-timed on a sample of each set and its time per frame extrapolated. The bulk decode is
+Bare asn1tools is what ``bench/codec.py`` calls so (``bench.shared.bare_decode``): the
+compiled UPER modules without our hardening, ``MessageFrame``, then the
+``BasicSafetyMessage`` open type, then each Part II element (its content too, as any
+asn1tools user must decode it to read Part I); it is timed on a sample of each set and
+its time per frame extrapolated. The bulk decode is
 :func:`j2735.batch.decode_part_i_columns` (Part II framing checked, content not), best of
 a few runs. Targets: bulk at least 30x faster per frame than bare asn1tools on (a) and
 (b); (c) under 10 s. Exits 1 when a target is not met. Usage::
@@ -28,26 +29,14 @@ import sys
 import tempfile
 import time
 
-import asn1tools
 import numpy as np
 
 import j2735
-from asn import module_paths
-from bench.shared import shared_dir
+from bench.shared import bare_decode, bare_specification, conformance_file
 from j2735.batch import decode_part_i_columns
-from j2735.message_ids import PART_II_TYPES
 
 SPEEDUP_TARGET = 30.0
 CLI_TARGET_S = 10.0
-
-
-def bare_decode(spec, data: bytes):
-    """What an asn1tools user runs to read a BSM frame (as ``bench/codec.py``)."""
-    frame = spec.decode("MessageFrame", data)
-    bsm = spec.decode("BasicSafetyMessage", frame["value"])
-    for part in bsm.get("partII", ()):
-        part["partII-Value"] = spec.decode(PART_II_TYPES[part["partII-Id"]], part["partII-Value"])
-    return bsm
 
 
 def generated_frames(count: int, rng: np.random.Generator) -> list[bytes]:
@@ -111,11 +100,7 @@ def main(argv=None) -> int:
     parser.add_argument("--sample", type=int, default=2000, help="frames bare asn1tools runs")
     args = parser.parse_args(argv)
 
-    blind_path = shared_dir() / "conformance" / "blind_bsm.hex"
-    if not blind_path.is_file():
-        print(f"error: {blind_path} not found (set V2V_SHARED)", file=sys.stderr)
-        return 2
-    blind = [bytes.fromhex(line) for line in blind_path.read_text().split()]
+    blind = [bytes.fromhex(line) for line in conformance_file("blind_bsm.hex").read_text().split()]
     rng = np.random.default_rng(1)
     distinct = generated_frames(args.distinct, rng)
     many = (distinct * -(-args.frames // len(distinct)))[:args.frames]
@@ -123,7 +108,7 @@ def main(argv=None) -> int:
     print(f"(b): {len(distinct)} distinct generated frames with Part II ({lengths.min()} to "
           f"{lengths.max()} bytes, {np.mean(lengths >= 131):.0%} with a 2-byte length "
           f"determinant), repeated to {len(many):,}")
-    spec = asn1tools.compile_files([str(p) for p in module_paths()], "uper")
+    spec = bare_specification()
 
     ok = True
     print(f"{'set':28} {'bare asn1tools':>16} {'bulk':>12} {'speedup':>9}")

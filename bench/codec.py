@@ -22,12 +22,10 @@ import sys
 import time
 from pathlib import Path
 
-from shared import shared_dir  # noqa: I001 - puts the repository on sys.path
-
-import asn1tools
+# shared first: it puts the repository on sys.path
+from shared import bare_decode, bare_specification, conformance_file  # noqa: I001
 
 import j2735
-from asn import module_paths
 from j2735.message_ids import PART_II_TYPES
 
 TARGET = 1.5
@@ -49,14 +47,6 @@ def pick_frames(vectors: Path) -> dict[str, bytes]:
             if len(found) == 2:
                 return found
     raise SystemExit(f"{vectors}: no Part-I-only frame or no 15-point path history found")
-
-
-def bare_decode(spec, data: bytes):
-    frame = spec.decode("MessageFrame", data)
-    bsm = spec.decode("BasicSafetyMessage", frame["value"])
-    for part in bsm.get("partII", ()):
-        part["partII-Value"] = spec.decode(PART_II_TYPES[part["partII-Id"]], part["partII-Value"])
-    return bsm
 
 
 def bare_encode(spec, bsm) -> bytes:
@@ -101,11 +91,8 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=10, help="batches per measurement")
     args = parser.parse_args(argv)
 
-    vectors = shared_dir() / "conformance" / "bsm_vectors.jsonl"
-    if not vectors.is_file():
-        print(f"error: {vectors} not found (set V2V_SHARED)", file=sys.stderr)
-        return 2
-    bare = asn1tools.compile_files([str(p) for p in module_paths()], "uper")
+    vectors = conformance_file("bsm_vectors.jsonl")
+    bare = bare_specification()
     ok = True
     print(f"{'frame':15} {'op':7} {'bare [us]':>10} {'ours [us]':>10} {'ratio':>6} "
           f"{'ours [frames/s]':>16}")

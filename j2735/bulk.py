@@ -59,8 +59,8 @@ _SHORT_HEADER = 3
 _BODY_BIT = 8 * _SHORT_HEADER                      # the BSM's extension bit in the window
 _CORE_BITS = LAYOUT[-1][1] + LAYOUT[-1][2] - _BODY_BIT  # extension, presence, coreData: 293
 _MIN_BODY = -(-_CORE_BITS // 8)                    # 37 bytes
-_PAD = 64                                          # zero bytes after the frames: any read
-_KNOWN_PART_II = np.array(sorted(PART_II_TYPES))   # stays inside the buffer
+_PAD = 64  # zero bytes after the frames, so that every read stays inside the buffer
+_KNOWN_PART_II = np.array(sorted(PART_II_TYPES))
 _PART_II_FRAMING = (3, 8, 6)   # SEQUENCE (SIZE(1..8)) OF PartIIcontent: count, most, id bits
 _REGIONAL_FRAMING = (2, 4, 8)  # SEQUENCE (SIZE(1..4)) OF RegionalExtension: regionId 8 bits
 _WHEEL_NAMES = tuple(_wheel_brakes_from_raw((bytes([v << 3]), 5)) for v in range(32))
@@ -169,8 +169,7 @@ def _framing(buf: np.ndarray, start: np.ndarray, length: np.ndarray,
     """The ``(25, n)`` coreData counts and which frames pass every framing check.
 
     A frame that does not pass is not necessarily bad (see the module docstring); its
-    counts are right if the codec accepts it (too short a frame: counts of zeros)."""
-    n = len(start)
+    counts are right if the codec accepts it (too short a frame: the lowest counts)."""
     rows = _rows(buf, _WINDOW)
     head = rows[start, :4].astype(np.int64)  # (n, 4), reads past short ones
     first = head[:, 2]
@@ -196,8 +195,6 @@ def _framing(buf: np.ndarray, start: np.ndarray, length: np.ndarray,
     spare = end - cursor  # what is left must be the zero padding of the last byte
     last = buf[np.minimum(cursor >> 3, len(buf) - 1)] & ((1 << (spare & 7)) - 1)
     ok &= (spare >= 0) & (spare < 8) & ((spare == 0) | (last == 0))
-    if n == 0:
-        counts = np.zeros((_NF, 0), dtype=np.int64)
     return counts, ok
 
 

@@ -2,7 +2,8 @@
 
 A log's lines of plain hex are read into one buffer and decoded all at once
 (:func:`j2735.bulk.decode_part_i_packed`, Part II content only with ``part_ii``), and the
-table built from its arrays, without a Python object per frame. Columns, one row per input record in input order:
+table is built from its arrays, without a Python object per frame. Columns, one row per
+input record, in input order:
 
 * ``line``: the record's line number in the input (its position among the arguments);
 * ``length_bytes``: the frame's length [bytes], null where the record is not hex;

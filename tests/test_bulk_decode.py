@@ -341,3 +341,27 @@ def test_nothing_and_the_old_entry_point():
     assert "decode_part_i_columns" in B.__all__
     with pytest.raises(AttributeError, match="no attribute 'decode_anything'"):
         B.decode_anything  # noqa: B018
+
+
+def test_packed_frames_decode_as_the_list(conformance_dir):
+    frames = _vectors(conformance_dir)[:200] + [b"", b"\x00\x14", j2735.encode(BASE)]
+    order = np.random.default_rng(1).permutation(len(frames))  # any order in the buffer
+    data = b"".join(frames[i] for i in order)
+    length = np.array([len(f) for f in frames])
+    placed = np.cumsum([len(frames[i]) for i in order]) - length[order]
+    start = np.empty(len(frames), dtype=np.int64)
+    start[order] = placed
+    for options in ({"errors": "column"}, {"errors": "column", "names": False},
+                    {"errors": "column", "part_ii": True}):
+        got = bulk.decode_part_i_packed(data, start, length, **options)
+        expected = bulk.decode_part_i_columns(frames, **options)
+        assert list(got) == list(expected)
+        for name, col in expected.items():
+            if isinstance(col, np.ndarray):
+                assert np.array_equal(got[name], col, equal_nan=col.dtype.kind == "f"), name
+            else:
+                assert got[name] == col, name
+    with pytest.raises(j2735.J2735DecodeError, match=r"\(at index 200\)$"):
+        bulk.decode_part_i_packed(data, start, length)
+    with pytest.raises(j2735.J2735Error, match="offsets into the"):
+        bulk.decode_part_i_packed(data, start, length + 1000)
