@@ -92,6 +92,26 @@ def test_early_stopping_restores_the_best_epoch():
         assert float(loss(net, torch_x, noise)) == pytest.approx(result.val_loss, rel=1e-5)
 
 
+def test_progress_is_told_of_every_epoch_and_changes_no_weight():
+    rng = np.random.default_rng(2)
+    x = torch.tensor(rng.uniform(-1, 1, (600, 15)), dtype=torch.float32)
+    y = torch.sin(3 * x[:, 0])
+    loss = (lambda m, p, t: torch.mean((m(p) - t) ** 2))
+    config = TrainConfig(lr=0.05, max_epochs=60, patience=3, batch_size=100, lr_drops=1)
+    seen, weights = [], []
+    for progress in (None, seen.append):
+        net = init_parameters(NAR(15, 8), _gen())
+        result = fit_module(net, loss, (x[:500], y[:500]), (x[500:], y[500:]),
+                            generator=_gen(), config=config, progress=progress, network="nar")
+        weights.append([p.detach().clone() for p in net.parameters()])
+    assert all(torch.equal(a, b) for a, b in zip(*weights))
+    assert [p.epoch for p in seen] == list(range(1, result.epochs + 1))
+    assert {(p.network, p.max_epochs) for p in seen} == {("nar", 60)}
+    assert seen[-1].best_epoch == result.best_epoch
+    best = min(seen, key=lambda p: p.val_loss)
+    assert best.epoch == result.best_epoch and best.val_loss == result.val_loss
+
+
 def test_learning_rate_drops_refine_a_fit_that_adam_step_noise_stalls():
     # a linear target fitted with a large Adam step stalls at the step noise; dividing the
     # rate by 10 twice on the stalls goes on from the best weights and fits far closer
@@ -244,9 +264,9 @@ def test_the_rnn_trains_on_batches_of_as_many_scored_steps_as_the_one_step_netwo
     seen = []
     real = paper_module.fit_module
 
-    def spy(module, loss_fn, train, val, *, generator, config):
+    def spy(module, loss_fn, train, val, *, generator, config, **options):
         seen.append((type(module).__name__, config.batch_size))
-        return real(module, loss_fn, train, val, generator=generator, config=config)
+        return real(module, loss_fn, train, val, generator=generator, config=config, **options)
 
     monkeypatch.setattr(paper_module, "fit_module", spy)
     config = dataclasses.replace(FAST, batch_size=220)
