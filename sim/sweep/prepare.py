@@ -21,7 +21,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from sim.threads import usable_cores
+from sim.threads import CoreShare, usable_cores
 
 from .config import LEARNED, SweepConfig
 
@@ -217,8 +217,10 @@ def _train_all(todo: list[tuple[str, Path]], ds, config: SweepConfig, data_id: s
     """Train the learned predictors ``todo`` (name, cache folder), side by side in one
     process each where there are several and the cores for them, else one after the
     other in this process; their training windows are made once per kind (as received,
-    or drop-aware) here. Each process trains on one thread (:mod:`sim.threads`), so the
-    weights are those of training them one at a time. Returns seconds per model."""
+    or drop-aware) here. The processes share the cores (:class:`sim.threads.CoreShare`):
+    one thread each while all train, the cores of those done to those left; thread counts
+    change no weight, so the weights are those of training them one at a time. Returns
+    seconds per model."""
     windows = {}
     for name, _ in todo:
         aware = name.endswith("-drop")
@@ -234,19 +236,22 @@ def _train_all(todo: list[tuple[str, Path]], ds, config: SweepConfig, data_id: s
         jobs.append((name, w.subset(split["train"]), w.subset(split["val"]), config,
                      str(path), data_id, list(left_out)))
     seconds: dict[str, float] = {}
-    processes = min(len(jobs), usable_cores())
+    cores = usable_cores()
+    processes = min(len(jobs), cores)
     if processes <= 1:
         for job in jobs:
-            seconds[job[0]] = _train(*job)
+            seconds[job[0]] = _train(*job, share=CoreShare(cores))
             log(f"trained {job[0]} in {seconds[job[0]]:.0f} s: {job[4]}")
         return seconds
+    import multiprocessing as mp
     from concurrent.futures import as_completed
     from concurrent.futures.process import BrokenProcessPool
 
     from .runner import SweepError
 
     log(f"training {', '.join(job[0] for job in jobs)} side by side in {processes} processes")
-    with process_pool(processes) as pool:
+    share = CoreShare(cores, processes, mp.get_context("forkserver").Value("i", len(jobs)))
+    with process_pool(processes, initializer=_join, initargs=(share,)) as pool:
         futures = {pool.submit(_train, *job): job for job in jobs}
         try:
             for future in as_completed(futures):
@@ -265,19 +270,25 @@ _PRELOAD = ["sim.sweep.cells", "sim.reconstruct", "predictor.metrics", "predicto
             "predictor.sequence", "sim.sweep.prepare"]
 
 
-def process_pool(workers: int):
+def process_pool(workers: int, **options):
     """A process pool of ``workers`` started by a forkserver (no thread state of this
-    process is inherited), for the sweep's training and its units."""
+    process is inherited), for the sweep's training and its units; ``options`` go to
+    ``ProcessPoolExecutor`` (an initializer)."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
     ctx = mp.get_context("forkserver")
     ctx.set_forkserver_preload(_PRELOAD)
-    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, **options)
 
 
-    return Prepared(config.to_dict(), str(folder), data_id, test_ids, models, model_ids,
-                    seconds, tuple(skipped))
+#: In a training process: the cores it shares with the others (set by :func:`_join`).
+_SHARE: CoreShare | None = None
+
+
+def _join(share: CoreShare) -> None:
+    global _SHARE
+    _SHARE = share
 
 
 def _sendable(test, config: SweepConfig, errors: list) -> tuple[str, ...]:
@@ -320,26 +331,40 @@ def _training_windows(ds, config: SweepConfig, drop_aware: bool, errors: list):
 
 
 def _train(name: str, train, val, config: SweepConfig, path: str, data_id: str,
-           left_out: list) -> float:
+           left_out: list, share: CoreShare | None = None) -> float:
     """Fit the learned predictor ``name`` (``-drop`` variants: the same model, their
-    windows tell the difference) on ``train``, early-stopped on ``val``, on one thread,
-    and save it in the cache folder ``path`` (atomically), with the scenarios
-    ``left_out`` of its training listed beside it (:data:`_SKIPPED`). Returns the
-    seconds it took. Runs in a training process or in the sweep's own."""
+    windows tell the difference) on ``train``, early-stopped on ``val``, and save it in
+    the cache folder ``path`` (atomically), with the scenarios ``left_out`` of its
+    training listed beside it (:data:`_SKIPPED`). Torch gets the threads ``share`` (in a
+    training process: the one it joined) allows, asked again after every epoch, so a
+    model still training when the others are done takes their cores. Returns the seconds
+    it took. Runs in a training process or in the sweep's own."""
     import dataclasses
+
+    import torch
 
     from predictor.persistence import save_model
     from sim.threads import one_thread
     from sim.train import make_model
 
+    share = share or _SHARE or CoreShare(1)
     started = time.perf_counter()
     path = Path(path)
     model = make_model(name.removesuffix("-drop"), seed=0)
     own = model._train_config()
     if config.max_epochs is not None and config.max_epochs < own.max_epochs:
         model.train = dataclasses.replace(own, max_epochs=config.max_epochs)
-    with one_thread():
-        model.fit(train, val)
+
+    def threads(_progress=None) -> None:
+        if torch.get_num_threads() != share.threads():
+            torch.set_num_threads(share.threads())
+
+    try:
+        with one_thread():
+            threads()
+            model.fit(train, val, progress=threads)
+    finally:
+        share.done()
     tmp = path.with_name(path.name + f".tmp{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     save_model(model, tmp, data_id=data_id, split_seed=config.split_seed)
