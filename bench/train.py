@@ -5,13 +5,16 @@ inside this process, so the thread plan the command chooses is what is measured:
 
 1. ``v2v train --data DIR --model paper --seed 1 --out M`` on a quiet machine;
 2. the same command while one other process keeps a core busy (a Python spin loop);
-3. the weights of both runs compared byte for byte (the thread plan must not change them).
+3. the weights of both runs compared byte for byte (the thread plan must not change them);
+4. with ``--baseline REV``: steps 1 and 2 with the code of git revision REV (a temporary
+   worktree, its packages first on the path), the busy run cut at ``--cap`` seconds, so
+   the times read as ratios measured in one run.
 
 DIR is the default synthetic set (``v2v scenarios generate --seed 1``, made in a temporary
 folder unless ``--data DIR``). Targets: (1) at most 3 minutes on 2 cores; (2) no slower
 than 1.5x (1). Exits 1 when a target is missed. Usage::
 
-    python -m bench.train [--data DIR] [--model paper]
+    python -m bench.train [--data DIR] [--model paper] [--baseline REV [--cap 300]]
 """
 
 from __future__ import annotations
@@ -37,15 +40,54 @@ def v2v() -> list[str]:
     return [str(script)]
 
 
-def timed(command: list[str]) -> float:
-    """Wall seconds of ``command`` (its output discarded; a failure stops the bench)."""
+def timed(command: list[str], cwd: Path | None = None, cap: float | None = None) -> float:
+    """Wall seconds of ``command`` (its output discarded; a failure stops the bench); inf
+    when it runs past ``cap`` seconds (it is stopped)."""
     started = time.perf_counter()
-    done = subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                          text=True)
+    try:
+        done = subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              text=True, cwd=cwd, timeout=cap)
+    except subprocess.TimeoutExpired:
+        return float("inf")
     if done.returncode != 0:
         raise SystemExit(f"{' '.join(command)} failed ({done.returncode}):\n"
                          f"{done.stderr[-2000:]}")
     return time.perf_counter() - started
+
+
+def _baseline(args, data: Path, work: Path, quiet: float, busy: float) -> None:
+    """Time the same command with the code of revision ``args.baseline``, quiet and beside
+    a busy process, and print both against this code's times."""
+    tree = work / "baseline-code"
+    root = Path(__file__).resolve().parent.parent
+    subprocess.run(["git", "-C", str(root), "worktree", "add", "--detach", str(tree),
+                    args.baseline], check=True, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL)
+    command = [sys.executable, "-c", "import sys; from sim.cli import main; sys.exit(main("
+               f"['train', '--data', {str(data)!r}, '--model', {args.model!r}, '--seed', "
+               "'1', '--out', sys.argv[1]]))"]
+    try:
+        then_quiet = timed(command + [str(work / "b-quiet")], cwd=tree)
+        spin = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+        try:
+            then_busy = timed(command + [str(work / "b-busy")], cwd=tree, cap=args.cap)
+        finally:
+            spin.kill()
+            spin.wait()
+    finally:
+        subprocess.run(["git", "-C", str(root), "worktree", "remove", "--force", str(tree)],
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    def shown(now: float, then: float) -> str:
+        if then == float("inf"):
+            return f"over {args.cap:.0f} s (this code under {now / args.cap:.2f}x of it)"
+        return f"{then:.0f} s (this code {now / then:.2f}x of it)"
+
+    print(f"baseline ({args.baseline}): quiet {shown(quiet, then_quiet)}, beside a busy "
+          f"process {shown(busy, then_busy)}")
+    if (work / "b-quiet" / "weights.pt").is_file():
+        same = ((work / "b-quiet" / "weights.pt").read_bytes()
+                == (work / "quiet" / "weights.pt").read_bytes())
+        print(f"weights against the baseline's: {'identical' if same else 'DIFFERENT'}")
 
 
 def main(argv=None) -> int:
@@ -53,6 +95,10 @@ def main(argv=None) -> int:
     parser.add_argument("--data", type=Path, help="dataset folder (default: generate the "
                                                   "default synthetic set)")
     parser.add_argument("--model", default="paper")
+    parser.add_argument("--baseline", metavar="REV", help="also time the code of this git "
+                                                         "revision")
+    parser.add_argument("--cap", type=float, default=300.0,
+                        help="seconds after which the baseline's busy run is stopped")
     args = parser.parse_args(argv)
     work = Path(tempfile.mkdtemp(prefix="v2v-bench-train-"))
     try:
@@ -78,6 +124,8 @@ def main(argv=None) -> int:
                    for f in ("weights.pt",))
         print(f"weights of the two runs: {'identical' if same else 'DIFFERENT'}")
         ok = quiet <= QUIET_TARGET_S and ratio <= BUSY_RATIO_TARGET and same
+        if args.baseline:
+            _baseline(args, data, work, quiet, busy)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return 0 if ok else 1
