@@ -1,6 +1,6 @@
 """Benchmark: the kinematic baselines on NGSIM US-101 and the default synthetic set.
 
-Prints, for the issue's report (rough timings: shared machine):
+Prints (rough timings: shared machine):
 
 * NGSIM US-101 (``v2v scenarios import ngsim``, scenarios whose source is
   ``ngsim:US-101``): constant velocity's 2-D RMSE at 1 s on the held-out test split

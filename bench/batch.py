@@ -2,7 +2,7 @@
 
 Synthetic Part-I-only BSMs in SI (every field available, realistic values), batches of 200
 frames (one 10 Hz tick of 200 vehicles) and of 10,000, against j2735.encode of the same
-messages in the same run. Target (issue 4): >= 20x faster per frame for batches of 200.
+messages in the same run. Target: >= 20x faster per frame for batches of 200.
 Usage::
 
     python bench/batch.py [--repeats 5]

@@ -1,4 +1,4 @@
-"""Benchmark: the DSRC channel at scale (issue 4).
+"""Benchmark: the DSRC channel at scale.
 
 200 vehicles broadcasting to all others at 10 Hz for 600 s of simulated time with a
 Gilbert-Elliott drop model, BSM encoding included: each frame is encoded once per

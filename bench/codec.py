@@ -9,7 +9,7 @@ bytes) and one with a 15-point path history. For each, in one run on one machine
 * bare encode: the same three asn1tools ``encode`` calls (their default type checks);
 * our full encode: :func:`j2735.encode` from the SI dataclass.
 
-Target (issue 2): ours / bare <= 1.5 for both decode and encode. Usage::
+Target: ours / bare <= 1.5 for both decode and encode. Usage::
 
     python bench/codec.py [--seconds 2] [--repeats 5]
 """

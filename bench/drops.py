@@ -1,6 +1,6 @@
 """The drop models over long seeded runs: measured loss rate and mean burst length against
-their parameters, with the standard error each should be within (issue 4's statistical
-checks, at a larger size than the tests run them).
+their parameters, with the standard error each should be within (the tests'
+statistical checks, at a larger size than the tests run them).
 
 For each model, ``--links`` independent links from one sender, ``--decisions`` each.
 Bernoulli: loss SE sqrt(p(1-p)/N), bursts geometric with mean 1/(1-p). Gilbert-Elliott:

@@ -1,4 +1,4 @@
-"""Benchmark: receiver-side estimators of lost BSMs at scale (issue 5).
+"""Benchmark: receiver-side estimators of lost BSMs at scale.
 
 1,000 senders x 600 s at 10 Hz (6 million grid samples) heard by one receiver through a
 Gilbert-Elliott channel with 30 % loss (mean burst 3 frames), reconstructed online by each

@@ -1,4 +1,4 @@
-"""Benchmark: the GRU predictor against constant velocity on NGSIM US-101 (issue 6 target).
+"""Benchmark: the GRU predictor against constant velocity on NGSIM US-101.
 
 Trains :class:`predictor.sequence.GRUPredictor` (its defaults, plus ``mirror=True`` unless
 ``--no-mirror``: the NGSIM recipe, ``v2v train --model gru --source ngsim:US-101 --stride 5

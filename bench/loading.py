@@ -1,7 +1,7 @@
 """Benchmark: loading the real driving data of ``shared/data`` into the data model.
 
 Times each loader on its shared file, best of `--repeats` runs in one process, and the event
-extraction on the loaded NGSIM table. Target (issue 3): the whole NGSIM table (145,946 rows)
+extraction on the loaded NGSIM table. Target: the whole NGSIM table (145,946 rows)
 in under 5 s. Usage::
 
     python bench/loading.py [--repeats 3]

@@ -1,6 +1,6 @@
 """Benchmark: how well could the paper's NARX and RNN predict 0.1 s ahead at all, given
-exactly their inputs? (Issue 6: the paper's networks against its kinematic model at steps
-1 and 2.)
+exactly their inputs? (The paper's networks lose to its kinematic model laterally at
+steps 1 and 2: is that the inputs or the networks?)
 
 On the windows of ``bench/synthetic_targets.py`` (default synthetic set, ideal channel,
 histories as decoded at the host), a least-squares fit of the next longitudinal and lateral

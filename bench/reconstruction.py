@@ -1,4 +1,4 @@
-"""The reconstruction report (issue 5, item 4): each estimator's error against the truth,
+"""The reconstruction report: each estimator's error against the truth,
 per signal, against drop rate for random and bursty loss, on synthetic scenarios and on
 the real NYC connected-vehicle pilot logs; and the paper's Figures 8 to 10 for one cut-in.
 

@@ -1,7 +1,7 @@
 """Benchmark: scenario sources, one line per measurement.
 
 * ``generate``: :func:`sim.synthetic.generate_dataset` for `--n` scenarios of 20 s in the
-  default mix (half cut-ins), the true motion; target (issue 3): 1,000 in under 20 s on one core.
+  default mix (half cut-ins), the true motion; target: 1,000 in under 20 s on one core.
 * ``write``: :func:`sim.dataset.write_dataset` of that dataset into a temporary folder.
 * ``load NGSIM``: :func:`sim.loaders.load_ngsim` on the whole shared table (target: 5 s);
   ``bench/loading.py`` times every loader.
@@ -30,9 +30,9 @@ from sim.loaders import load_ngsim  # noqa: E402
 from sim.synthetic import default_config, generate_dataset  # noqa: E402
 
 GENERATE_TARGET_S_PER_1000 = 20.0
-"""Issue 3: 1,000 scenarios of 20 s in under 20 s on one core."""
+"""Target: 1,000 scenarios of 20 s in under 20 s on one core."""
 LOAD_TARGET_S = 5.0
-"""Issue 3: the whole NGSIM table in under 5 s."""
+"""Target: the whole NGSIM table in under 5 s."""
 
 
 class Measurement(NamedTuple):

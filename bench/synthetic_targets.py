@@ -1,5 +1,5 @@
 """Benchmark: the learned predictors against the kinematic ones on held-out synthetic
-cut-ins over an ideal channel (issue 6's first target).
+cut-ins over an ideal channel.
 
 The sweep's own pipeline (``sim.sweep``, the default configuration but for a 0 % drop rate,
 one seed and every baseline): the default synthetic set (seed 1), split 70/15/15 by

@@ -1,4 +1,4 @@
-"""Packet-drop models: which of a broadcast frame's receivers lose it (issue 4, item 2).
+"""Packet-drop models: which of a broadcast frame's receivers lose it.
 
 A :class:`DropModel` is an immutable, validated description ("bernoulli:p=0.3"); binding it
 to a run seed gives a :class:`LinkDropper`, the per-run state that answers, for one

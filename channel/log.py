@@ -1,4 +1,4 @@
-"""The reception log: what was sent and what arrived, as columns (issue 4, item 3).
+"""The reception log: what was sent and what arrived, as columns.
 
 Two tables, numpy columns convertible to :mod:`pyarrow` and written as Parquet:
 

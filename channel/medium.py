@@ -1,4 +1,4 @@
-"""The wireless medium between the radios, and :func:`simulate` (issue 4, item 1).
+"""The wireless medium between the radios, and :func:`simulate`.
 
 The :class:`Medium` owns the loss and the delay (as the ``Cable`` of SimPy's latency
 example): radios hand it frames, it asks the drop model which receivers lose each frame

@@ -1,4 +1,4 @@
-"""A vehicle's DSRC radio: a SimPy process that broadcasts its BSM periodically (issue 4, item 1).
+"""A vehicle's DSRC radio: a SimPy process that broadcasts its BSM periodically.
 
 Timing of vehicle ``v`` (all from one numpy Generator of its own, seeded from the run seed
 and ``v`` only, so adding a vehicle never changes another vehicle's timing):

@@ -22,7 +22,7 @@ __all__ = [
     "split_by_scenario",
     "BASELINES", "CTRA", "CTRV", "ConstantAcceleration", "ConstantVelocity", "Kinematic",
     "score", "score_summary",
-    # estimators of lost BSMs (issue 5)
+    # estimators of lost BSMs
     "ESTIMATORS", "Estimator", "Kalman", "Linear", "Received", "Reconstruction",
     "ZeroOrderHold", "parse_estimator", "reconstruct",
     "Normalizer", "Preprocessing", "deadband", "difference", "undifference",

@@ -1,4 +1,4 @@
-"""Constant turn rate and acceleration (CTRA) kinematics, vectorized (issue 5, item 2).
+"""Constant turn rate and acceleration (CTRA) kinematics, vectorized.
 
 State vector, last axis of size 6 (:data:`STATE`): ENU east ``x`` [m], north ``y`` [m],
 heading ``theta`` [rad, clockwise from north], speed ``v`` [m/s], yaw rate ``omega``

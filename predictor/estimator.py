@@ -1,4 +1,4 @@
-"""The base of every lost-BSM estimator: parameters, validation, spec text (issue 5).
+"""The base of every lost-BSM estimator: parameters, validation, spec text.
 
 An estimator follows the scikit-learn contract: ``__init__`` only stores its parameters
 (keyword arguments with defaults, each in its own attribute), :meth:`Estimator.validate`

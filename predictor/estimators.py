@@ -1,5 +1,5 @@
 """Receiver-side estimators of lost BSMs: one sender's received frames in, its signals on a
-10 Hz grid out (issue 5, items 1-3).
+10 Hz grid out.
 
 ::
 

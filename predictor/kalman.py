@@ -1,4 +1,4 @@
-"""The ``kalman`` estimator: a CTRA extended Kalman filter, batched over senders (issue 5).
+"""The ``kalman`` estimator: a CTRA extended Kalman filter, batched over senders.
 
 Model. The core state is CTRA (:mod:`predictor.ctra`): position x, y [m], heading [rad],
 speed [m/s], yaw rate [rad/s] and longitudinal acceleration [m/s^2], driven by white jerk

@@ -1,4 +1,4 @@
-"""The compiled recursion of the ``kalman`` estimator (issue 5): :mod:`predictor.kalman`'s
+"""The compiled recursion of the ``kalman`` estimator: :mod:`predictor.kalman`'s
 forward filter, one sender at a time, one frame at a time.
 
 Why compiled. A Kalman filter is a recursion in time: frame k's posterior needs frame

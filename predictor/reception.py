@@ -1,5 +1,5 @@
 """What a receiver got, what an estimator makes of it, and the frame bookkeeping every
-estimator shares (issue 5, item 1).
+estimator shares.
 
 :class:`Received` holds one receiver's frames from ``n_senders`` senders, padded to
 ``n_frames`` per sender; :class:`Reconstruction` is an estimator's output on a grid.

@@ -1,5 +1,5 @@
-"""Drop-aware training windows: histories as the host would have rebuilt them (issue 6,
-item 4), so a learned predictor is trained on what it will see over a lossy channel.
+"""Drop-aware training windows: histories as the host would have rebuilt them, so a
+learned predictor is trained on what it will see over a lossy channel.
 
 Each scenario goes through the real stack once (its BSMs as bytes, the SimPy channel,
 the host's decode, an estimator) with a drop model, a drop rate and an estimator drawn

@@ -1,5 +1,5 @@
 """Reconstruction through the real stack: scenario truth -> BSM bytes -> SimPy channel ->
-host decode -> estimators -> errors against the truth (issue 5, items 4 and 5).
+host decode -> estimators -> errors against the truth.
 
 Each remote vehicle's series is rebuilt on the 10 Hz grid of its own slots (slot k is the
 truth at ``k * DT_S``): the host forms the estimate of slot k once that slot's frame is

@@ -1,4 +1,4 @@
-"""Receiver-side estimators of lost BSMs (issue 5): the interface, zoh / linear / kalman on
+"""Receiver-side estimators of lost BSMs: the interface, zoh / linear / kalman on
 hand-computed and synthetic cases, causality as a property, and the edge cases (heading
 across 0/360, unavailable values, a sender never heard, out-of-order arrivals)."""
 

@@ -1,4 +1,4 @@
-"""CTRA kinematics and the Kalman estimator's pieces (issue 5): closed forms against
+"""CTRA kinematics and the Kalman estimator's pieces: closed forms against
 numerical integration, the Jacobian against finite differences, the braking stop, and
 the filter's noise model."""
 

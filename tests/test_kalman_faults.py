@@ -1,4 +1,4 @@
-"""The Kalman filter against a faulty speed sensor (issue 5 follow-up): a sender whose
+"""The Kalman filter against a faulty speed sensor: a sender whose
 reported speed disagrees with its own fixes, as in the NYC pilot logs (one remote reports
 5.68 m/s throughout while its fixes move at 22 m/s). Before the fix the filter trusted
 the speed (quantisation-only variance), its positions lagged the fixes by ~15 m and every

@@ -1,4 +1,4 @@
-"""The Kalman estimator's compiled kernels (predictor.kalman_kernel, issue 5): the per-sample
+"""The Kalman estimator's compiled kernels (predictor.kalman_kernel): the per-sample
 CTRA step against the vectorized one, the grid fill against predict_mean, the speed check
 against a plain reference, and senders kept apart."""
 

@@ -1,4 +1,4 @@
-"""The SimPy broadcast and the medium (issue 4, item 1): timing, msgCnt, secMark, frames,
+"""The SimPy broadcast and the medium: timing, msgCnt, secMark, frames,
 latency, losses, streams, subscriptions, and the errors for bad parameters."""
 
 from __future__ import annotations

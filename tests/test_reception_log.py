@@ -1,4 +1,4 @@
-"""The reception log (issue 4, item 3): columns, the summary against hand-computed and
+"""The reception log: columns, the summary against hand-computed and
 brute-force figures, Parquet and JSON round trips."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The packet-drop sweep: the project's main job (``v2v sweep``, issue 7).
+"""The packet-drop sweep: the project's main job (``v2v sweep``).
 
 Every cell goes through the real stack: scenario truth -> UPER BSM bytes -> SimPy channel
 with the cell's drop model -> the host's decode -> estimator -> predictor -> metrics

@@ -227,7 +227,7 @@ def _not_a_folder(path: Path) -> Path | None:
 
 
 DEFAULT = SweepConfig()
-"""The project's main job (issue 7): 9 drop rates x 3 drop models x 3 estimators x 4
+"""The project's main job: 9 drop rates x 3 drop models x 3 estimators x 4
 predictors x 5 seeds on the default synthetic set."""
 
 QUICK = SweepConfig(n_scenarios=160, drop_rates=(0.0, 0.4, 0.8),
