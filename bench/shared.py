@@ -1,10 +1,14 @@
-"""Where the benchmarks find the real data: ``$V2V_SHARED``, else ``shared`` beside the repo
-(the same rule as the tests' ``tests/conftest.py``)."""
+"""What the benchmarks share: where they find the real data (``$V2V_SHARED``, else ``shared``
+beside the repo, the same rule as the tests' ``tests/conftest.py``), bare asn1tools, and
+an older revision's code to time against in the same run."""
 
 from __future__ import annotations
 
+import contextlib
 import os
+import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -45,3 +49,23 @@ def bare_decode(spec, data: bytes):
     for part in bsm.get("partII", ()):
         part["partII-Value"] = spec.decode(PART_II_TYPES[part["partII-Id"]], part["partII-Value"])
     return bsm
+
+
+@contextlib.contextmanager
+def revision_tree(rev: str, folder: Path) -> Iterator[Path]:
+    """A temporary git worktree of revision ``rev`` at ``folder`` (removed afterwards),
+    so a benchmark can time an older revision's code in the same run."""
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(folder), rev],
+                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        yield folder
+    finally:
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(folder)],
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def v2v_command(*args: str) -> list[str]:
+    """``v2v ARGS`` as this interpreter runs the console script's own entry point; run with
+    ``cwd`` a source tree, that tree's packages come first on the path."""
+    return [sys.executable, "-c", "import sys; from sim.cli import main; "
+            f"sys.exit(main({list(args)!r}))"]

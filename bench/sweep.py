@@ -29,9 +29,9 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from bench.shared import ROOT, revision_tree, v2v_command
 from sim.sweep import load_config, run_sweep, units
 
-ROOT = Path(__file__).resolve().parent.parent
 FULL_TARGET_S = 300.0
 SPEEDUP_TARGET = 1.8
 
@@ -40,8 +40,7 @@ def _timed_sweep(code: Path, config: Path, out: Path, numba_cache: Path) -> floa
     """Wall seconds of ``v2v sweep --config CONFIG --out OUT -q`` run by the packages in
     folder ``code`` (first on the path: the command's own import), with a fresh numba
     cache (the Kalman kernel compiles as after an install)."""
-    command = [sys.executable, "-c", "import sys; from sim.cli import main; sys.exit(main("
-               f"['sweep', '--config', {str(config)!r}, '--out', {str(out)!r}, '-q']))"]
+    command = v2v_command("sweep", "--config", str(config), "--out", str(out), "-q")
     started = time.perf_counter()
     done = subprocess.run(command, cwd=code, stdout=subprocess.DEVNULL,
                           stderr=subprocess.PIPE, text=True,
@@ -80,19 +79,11 @@ def main(argv=None) -> int:
         if not args.skip_full:
             walls = {}
             if args.baseline:
-                tree = work / "baseline-code"
-                subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach",
-                                str(tree), args.baseline], check=True,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-                try:
+                with revision_tree(args.baseline, work / "baseline-code") as tree:
                     walls["baseline"] = _timed_sweep(
                         tree, _config_file(args.config, work / "cache-baseline",
                                            work / "baseline.toml"), work / "baseline",
                         work / "numba-baseline")
-                finally:
-                    subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
-                                    str(tree)], stdout=subprocess.DEVNULL,
-                                   stderr=subprocess.DEVNULL)
                 print(f"baseline ({args.baseline}) default sweep: wall "
                       f"{walls['baseline']:.0f} s", flush=True)
             out = Path(args.keep) if args.keep else work / "full"

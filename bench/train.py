@@ -20,12 +20,16 @@ than 1.5x (1). Exits 1 when a target is missed. Usage::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
+
+from bench.shared import revision_tree, v2v_command
 
 QUIET_TARGET_S = 180.0
 BUSY_RATIO_TARGET = 1.5
@@ -55,28 +59,29 @@ def timed(command: list[str], cwd: Path | None = None, cap: float | None = None)
     return time.perf_counter() - started
 
 
+@contextlib.contextmanager
+def busy_core() -> Iterator[None]:
+    """One other process keeping a core busy (a Python spin loop) for the body."""
+    spin = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        yield
+    finally:
+        spin.kill()
+        spin.wait()
+
+
 def _baseline(args, data: Path, work: Path, quiet: float, busy: float) -> None:
     """Time the same command with the code of revision ``args.baseline``, quiet and beside
     a busy process, and print both against this code's times."""
-    tree = work / "baseline-code"
-    root = Path(__file__).resolve().parent.parent
-    subprocess.run(["git", "-C", str(root), "worktree", "add", "--detach", str(tree),
-                    args.baseline], check=True, stdout=subprocess.DEVNULL,
-                   stderr=subprocess.DEVNULL)
-    command = [sys.executable, "-c", "import sys; from sim.cli import main; sys.exit(main("
-               f"['train', '--data', {str(data)!r}, '--model', {args.model!r}, '--seed', "
-               "'1', '--out', sys.argv[1]]))"]
-    try:
-        then_quiet = timed(command + [str(work / "b-quiet")], cwd=tree)
-        spin = subprocess.Popen([sys.executable, "-c", "while True: pass"])
-        try:
-            then_busy = timed(command + [str(work / "b-busy")], cwd=tree, cap=args.cap)
-        finally:
-            spin.kill()
-            spin.wait()
-    finally:
-        subprocess.run(["git", "-C", str(root), "worktree", "remove", "--force", str(tree)],
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    def command(out: str) -> list[str]:
+        return v2v_command("train", "--data", str(data), "--model", args.model, "--seed",
+                           "1", "--out", str(work / out))
+
+    with revision_tree(args.baseline, work / "baseline-code") as tree:
+        then_quiet = timed(command("b-quiet"), cwd=tree)
+        with busy_core():
+            then_busy = timed(command("b-busy"), cwd=tree, cap=args.cap)
+
     def shown(now: float, then: float) -> str:
         if then == float("inf"):
             return f"over {args.cap:.0f} s (this code under {now / args.cap:.2f}x of it)"
@@ -111,17 +116,13 @@ def main(argv=None) -> int:
         quiet = timed(train + ["--out", str(work / "quiet")])
         print(f"quiet: {quiet:.0f} s (target <= {QUIET_TARGET_S:.0f} s: "
               f"{'met' if quiet <= QUIET_TARGET_S else 'NOT met'})", flush=True)
-        spin = subprocess.Popen([sys.executable, "-c", "while True: pass"])
-        try:
+        with busy_core():
             busy = timed(train + ["--out", str(work / "busy")])
-        finally:
-            spin.kill()
-            spin.wait()
         ratio = busy / quiet
         print(f"beside a busy process: {busy:.0f} s, {ratio:.2f}x quiet (target <= "
               f"{BUSY_RATIO_TARGET}x: {'met' if ratio <= BUSY_RATIO_TARGET else 'NOT met'})")
-        same = all((work / "quiet" / f).read_bytes() == (work / "busy" / f).read_bytes()
-                   for f in ("weights.pt",))
+        same = ((work / "quiet" / "weights.pt").read_bytes()
+                == (work / "busy" / "weights.pt").read_bytes())
         print(f"weights of the two runs: {'identical' if same else 'DIFFERENT'}")
         ok = quiet <= QUIET_TARGET_S and ratio <= BUSY_RATIO_TARGET and same
         if args.baseline:

@@ -324,16 +324,16 @@ def encode_scenario(table: pa.Table, scenario: dict[str, Any], *, epoch_s: float
                   temporary_id=np.full(len(k), np.uint32(vid), dtype=np.uint32))
         parts.append(si)
         slots.append(k)
+    if not parts:  # the first vehicle's values cannot be sent
+        raise failure
     # every vehicle's frames in one call each way: the codec's cost is per call as much as
     # per frame (a vehicle has some 200 frames), and its results are per frame
     lengths = [len(k) for k in slots]
     whose = np.repeat(np.arange(len(parts)), lengths)
-    k_all = np.concatenate(slots) if slots else np.zeros(0, np.int64)
-    columns = {name: np.concatenate([si[name] for si in parts]) for name in parts[0]} \
-        if parts else {}
+    k_all = np.concatenate(slots)
+    columns = {name: np.concatenate([si[name] for si in parts]) for name in parts[0]}
     try:
-        encoded = encode_part_i_batch({**columns, "transmission": "forwardGears"}) \
-            if parts else []
+        encoded = encode_part_i_batch({**columns, "transmission": "forwardGears"})
     except j2735.J2735Error as exc:
         index = getattr(exc, "index", None)
         if index is None:
@@ -348,8 +348,7 @@ def encode_scenario(table: pa.Table, scenario: dict[str, Any], *, epoch_s: float
     frames = [[None] * n_steps for _ in parts]
     for i, kk, data in zip(whose.tolist(), k_all.tolist(), encoded):
         frames[i][kk] = data
-    if encoded:
-        _decode_into(encoded, whose, k_all, decoded, marks, sigma, frame)
+    _decode_into(encoded, whose, k_all, decoded, marks, sigma, frame)
     truth_xy = np.full((len(vids), n_steps, 2), np.nan)
     truth_xy[vrow, step, 0], truth_xy[vrow, step, 1] = cols["x_m"], cols["y_m"]
     host, maneuver = scenario.get("host_id"), scenario.get("maneuver_id")

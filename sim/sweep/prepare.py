@@ -175,11 +175,12 @@ def prepare(config: SweepConfig, *, log: Callable[[str], None] = print,
             f"put on the air, e.g. {skipped[0]['error']}")
     models, model_ids, seconds = {}, {}, {}
     todo = []
+    code = _code_hash()
     for name in (name for name in config.predictors if name in LEARNED):
         key = hashlib.sha256(json.dumps({
             "name": name, "data_id": data_id, "split_seed": config.split_seed,
             "max_epochs": config.max_epochs,
-            "code": _code_hash(), "histories": "received", "sensor": config.sensor,
+            "code": code, "histories": "received", "sensor": config.sensor,
             "version": MODEL_CACHE_VERSION}, sort_keys=True).encode()).hexdigest()[:16]
         path = _cache(config) / "models" / f"{name}-{key}"
         model_ids[name] = key
